@@ -1,0 +1,11 @@
+# One folder and one library per module; the DEPS lists follow DESIGN §3 (nothing reaches up).
+if(DSPSLAM_BUILD_TESTS)
+  add_subdirectory(testing)
+endif()
+add_subdirectory(core)
+add_subdirectory(geometry)
+add_subdirectory(camera)
+add_subdirectory(lidar)
+add_subdirectory(features)
+add_subdirectory(io)
+add_subdirectory(eval)

@@ -1,0 +1,1 @@
+dspslam_module(core LIBS spdlog::spdlog Threads::Threads)

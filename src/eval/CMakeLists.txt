@@ -1,0 +1,1 @@
+dspslam_module(eval DEPS io LIBS nlohmann_json::nlohmann_json)

@@ -1,0 +1,1 @@
+dspslam_module(features DEPS camera)

@@ -1,0 +1,1 @@
+dspslam_module(geometry DEPS core LIBS Eigen3::Eigen)

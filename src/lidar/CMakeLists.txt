@@ -1,0 +1,1 @@
+dspslam_module(lidar DEPS camera)

@@ -1,0 +1,23 @@
+#pragma once
+// One LiDAR sweep as it arrives: points in the LiDAR frame, each with its own time offset from
+// the scan's reference time (rotating sensors sweep while the vehicle moves).
+#include <cstdint>
+#include <vector>
+
+#include "geometry/types.h"
+
+namespace dspslam::lidar {
+
+struct LidarPoint {
+  float x = 0, y = 0, z = 0;  ///< metres, LiDAR frame
+  float intensity = 0;        ///< reflectance as the sensor gives it
+  float time_offset = 0;      ///< seconds relative to LidarScan::t_ns (0 when unknown)
+};
+
+struct LidarScan {
+  int64_t t_ns = 0;  ///< reference time of the sweep (nanoseconds)
+  int index = 0;     ///< position in the sequence's scan list
+  std::vector<LidarPoint> points;
+};
+
+}  // namespace dspslam::lidar
