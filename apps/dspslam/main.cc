@@ -1,7 +1,7 @@
 // dspslam: the command-line front end of DSP-SLAM++. Errors in user input end with a message
 // naming the file / option and exit code 2; other failures exit with 1.
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
+#include <CLI/CLI.hpp>
 
 #include <iostream>
 

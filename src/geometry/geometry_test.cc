@@ -47,15 +47,16 @@ TEST_F(GeometryTest, So3JacobiansMatchNumeric) {
     for (int k = 0; k < 3; ++k) {
       const Vec3 dw = Vec3::Unit(k) * h;
       Jl_num.col(k) = (LogSO3(ExpSO3(w + dw) * ExpSO3(w).transpose()) -
-                       LogSO3(ExpSO3(w - dw) * ExpSO3(w).transpose())) / (2 * h);
+                       LogSO3(ExpSO3(w - dw) * ExpSO3(w).transpose())) /
+                      (2 * h);
       Jr_num.col(k) = (LogSO3(ExpSO3(w).transpose() * ExpSO3(w + dw)) -
-                       LogSO3(ExpSO3(w).transpose() * ExpSO3(w - dw))) / (2 * h);
+                       LogSO3(ExpSO3(w).transpose() * ExpSO3(w - dw))) /
+                      (2 * h);
     }
     EXPECT_LT((LeftJacobianSO3(w) - Jl_num).norm(), 1e-7) << w.norm();
     EXPECT_LT((RightJacobianSO3(w) - Jr_num).norm(), 1e-7) << w.norm();
     EXPECT_LT((LeftJacobianInverseSO3(w) * LeftJacobianSO3(w) - Mat3::Identity()).norm(), 1e-9);
-    EXPECT_LT((RightJacobianInverseSO3(w) * RightJacobianSO3(w) - Mat3::Identity()).norm(),
-              1e-9);
+    EXPECT_LT((RightJacobianInverseSO3(w) * RightJacobianSO3(w) - Mat3::Identity()).norm(), 1e-9);
   }
 }
 
@@ -96,7 +97,8 @@ TEST_F(GeometryTest, Se3LeftJacobianMatchesNumeric) {
     for (int k = 0; k < 6; ++k) {
       const Vec6 d = Vec6::Unit(k) * h;
       const SE3 T_inv = SE3::Exp(xi).Inverse();
-      J_num.col(k) = ((SE3::Exp(xi + d) * T_inv).Log() - (SE3::Exp(xi - d) * T_inv).Log()) / (2 * h);
+      J_num.col(k) =
+          ((SE3::Exp(xi + d) * T_inv).Log() - (SE3::Exp(xi - d) * T_inv).Log()) / (2 * h);
     }
     const Mat6 J = LeftJacobianSE3(xi);
     EXPECT_LT((J - J_num).norm() / J.norm(), 1e-7) << "angle " << xi.tail<3>().norm();
@@ -129,8 +131,8 @@ TEST_F(GeometryTest, Sim3RoundTripsAcrossScalesAndAngles) {
     xi << RandomVec3(3.0), RandomRotationVector(i), sigmas[i % 7];
     const Sim3 S = Sim3::Exp(xi);
     EXPECT_NEAR(S.scale(), std::exp(xi(6)), 1e-12);
-    EXPECT_LT((S.Log() - xi).norm(), 1e-8) << "angle " << xi.segment<3>(3).norm() << " sigma "
-                                            << xi(6);
+    EXPECT_LT((S.Log() - xi).norm(), 1e-8)
+        << "angle " << xi.segment<3>(3).norm() << " sigma " << xi(6);
     EXPECT_LT(((S * S.Inverse()).Matrix() - Mat4::Identity()).norm(), 1e-10);
     const Sim3 U = Sim3::Exp(0.3 * Vec7::Random());
     EXPECT_LT(((S * U).Matrix() - S.Matrix() * U.Matrix()).norm(), 1e-10);

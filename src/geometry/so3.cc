@@ -61,10 +61,9 @@ Mat3 LeftJacobianInverseSO3(const Vec3& w) {
   const double theta = w.norm();
   const Mat3 W = Hat(w);
   const double t2 = theta * theta;
-  const double coeff =
-      theta < kSeriesAngle
-          ? 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
-          : 1.0 / t2 - (1.0 + std::cos(theta)) / (2.0 * theta * std::sin(theta));
+  const double coeff = theta < kSeriesAngle
+                           ? 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+                           : 1.0 / t2 - (1.0 + std::cos(theta)) / (2.0 * theta * std::sin(theta));
   return Mat3::Identity() - 0.5 * W + coeff * W * W;
 }
 

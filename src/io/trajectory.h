@@ -8,7 +8,7 @@
 namespace dspslam::io {
 
 struct StampedPose {
-  int64_t t_ns = 0;           ///< nanoseconds
+  int64_t t_ns = 0;            ///< nanoseconds
   geometry::SE3 T_world_body;  ///< body-to-world (TUM and KITTI files store this)
 };
 

@@ -5,7 +5,7 @@
 namespace dspslam::lidar {
 
 struct LidarOptions {
-  geometry::SE3 T_cam_lidar;   ///< maps LiDAR-frame points into the camera frame (LiDAR.T_cam_lidar)
+  geometry::SE3 T_cam_lidar;  ///< maps LiDAR-frame points into the camera frame (LiDAR.T_cam_lidar)
   double time_offset_s = 0.0;  ///< t_camera_clock = t_lidar + offset (LiDAR.time_offset)
   double rate_hz = 10.0;       ///< nominal sweep rate (LiDAR.rate)
   double min_range = 1.0;      ///< points closer than this are dropped, metres (LiDAR.min_range)

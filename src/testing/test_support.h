@@ -33,10 +33,10 @@ std::filesystem::path SourceDir();
 
 /// Skips the current test with a message when ../shared/data/<name> is absent; otherwise
 /// declares `const std::filesystem::path var` pointing at it.
-#define DSPSLAM_SHARED_DATA_OR_SKIP(var, name)                                          \
-  const auto var##_optional = ::dspslam::testing::SharedData(name);                     \
-  if (!var##_optional) {                                                                \
+#define DSPSLAM_SHARED_DATA_OR_SKIP(var, name)                                            \
+  const auto var##_optional = ::dspslam::testing::SharedData(name);                       \
+  if (!var##_optional) {                                                                  \
     GTEST_SKIP() << "real data '" << (name) << "' not found (set DSPSLAM_SHARED_DATA or " \
-                 << "place ../shared/data next to the checkout); skipping";             \
-  }                                                                                     \
+                 << "place ../shared/data next to the checkout); skipping";               \
+  }                                                                                       \
   const std::filesystem::path var = *var##_optional
