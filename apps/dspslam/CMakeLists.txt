@@ -2,3 +2,17 @@
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_executable(dspslam ${cli_sources})
 target_link_libraries(dspslam PRIVATE dspslam_eval dspslam_io dspslam_camera dspslam_core CLI11::CLI11)
+
+# End-to-end test of `dspslam eval traj`: runs the built binary on tests/data. Its source sits in
+# tests/ so that the *.cc glob above does not put it into the binary.
+if(DSPSLAM_BUILD_TESTS)
+  add_executable(dspslam_cli_eval_test tests/eval_cli_test.cc)
+  target_link_libraries(dspslam_cli_eval_test PRIVATE dspslam_eval dspslam_testing
+                        GTest::gtest_main GTest::gmock)
+  target_compile_definitions(dspslam_cli_eval_test PRIVATE DSPSLAM_CLI_PATH="$<TARGET_FILE:dspslam>")
+  add_dependencies(dspslam_cli_eval_test dspslam)
+  gtest_discover_tests(dspslam_cli_eval_test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "DSPSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endif()

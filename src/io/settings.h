@@ -1,0 +1,39 @@
+#pragma once
+// The settings file: ORB-SLAM3 v1.0 YAML (DESIGN §6), so a user's ORB-SLAM3 camera file works
+// unchanged, plus our own sections. The format is specified in docs/sequence_format.md.
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "camera/camera_options.h"
+#include "features/orb_options.h"
+#include "lidar/lidar_options.h"
+
+namespace dspslam::io {
+
+struct Settings {
+  camera::CameraOptions camera;              ///< Camera.* and Camera1.* keys
+  features::OrbOptions orb;                  ///< ORBextractor.* keys (defaults when absent)
+  std::optional<lidar::LidarOptions> lidar;  ///< LiDAR.* keys; set iff LiDAR.T_cam_lidar is given
+
+  // Later sections (Objects.*, one Class.<name>.* block per class) become members here and get
+  // a parser next to the others in settings.cc; keys() already lists them.
+
+  /// Every top-level key of the file that was read, in file order (empty for settings built in
+  /// code). Lets later stages look for sections this reader does not know yet.
+  std::vector<std::string> keys;
+};
+
+/// Reads an ORB-SLAM3 v1.0 settings file. Throws core::InputError ("<file>:<key>: ...") for a
+/// missing file, unparsable YAML, a missing required key, or a value of the wrong type or range.
+/// Unknown keys are reported with one spdlog warning; ORB-SLAM3 keys this system does not use
+/// (Viewer.*, Stereo.*, IMU.*, System.*, Camera2.*, ...) only with a debug line.
+Settings ReadSettings(const std::filesystem::path& path);
+
+/// Writes `settings` in the same format, atomically (a temporary file renamed at the end), so
+/// that ReadSettings gives back the same options bit for bit. Throws std::invalid_argument when
+/// the options fail their Check(), core::InputError when the file cannot be written.
+void WriteSettings(const Settings& settings, const std::filesystem::path& path);
+
+}  // namespace dspslam::io
