@@ -1,0 +1,1 @@
+dspslam_module(shape DEPS geometry LIBS Eigen3::Eigen)
