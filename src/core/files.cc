@@ -1,6 +1,7 @@
 #include "core/files.h"
 
 #include <fstream>
+#include <sstream>
 #include <system_error>
 
 #include "core/error.h"
@@ -31,6 +32,18 @@ void WriteFileAtomically(const std::filesystem::path& path,
     fs::remove(tmp, ec);
     throw;
   }
+}
+
+std::string ReadFileToString(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    ThrowInputError(path.string(), "is a folder, not a file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowInputError(path.string(), "cannot open for reading (missing file?)");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) ThrowInputError(path.string(), "read failed");
+  return std::move(buffer).str();
 }
 
 }  // namespace dspslam::core

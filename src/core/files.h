@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <functional>
 #include <ostream>
+#include <string>
 
 namespace dspslam::core {
 
@@ -13,5 +14,9 @@ namespace dspslam::core {
 /// naming the file for I/O errors). Creates missing parent folders.
 void WriteFileAtomically(const std::filesystem::path& path,
                          const std::function<void(std::ostream&)>& write);
+
+/// The whole content of a file. Throws InputError naming the file when it is missing, a folder,
+/// or cannot be read.
+std::string ReadFileToString(const std::filesystem::path& path);
 
 }  // namespace dspslam::core

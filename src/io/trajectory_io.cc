@@ -26,17 +26,6 @@ struct DataLine {
   std::vector<std::string_view> fields;
 };
 
-std::string ReadWholeFile(const fs::path& path) {
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) core::ThrowInputError(path.string(), "is a folder, not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) core::ThrowInputError(path.string(), "cannot open for reading (missing file?)");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) core::ThrowInputError(path.string(), "read failed");
-  return std::move(buffer).str();
-}
-
 bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
 /// Splits `text` into lines, skipping blank lines and lines whose first non-space is '#'.
@@ -205,7 +194,7 @@ std::string FormatNsAsSeconds(int64_t t_ns) {
 }
 
 Trajectory ReadTrajectoryTum(const fs::path& path) {
-  const std::string text = ReadWholeFile(path);
+  const std::string text = core::ReadFileToString(path);
   Trajectory trajectory;
   for (const DataLine& line : SplitDataLines(text)) {
     if (line.fields.size() != 8) {
@@ -240,7 +229,7 @@ Trajectory ReadTrajectoryTum(const fs::path& path) {
 }
 
 Trajectory ReadTrajectoryKitti(const fs::path& path, const std::vector<int64_t>* times_ns) {
-  const std::string text = ReadWholeFile(path);
+  const std::string text = core::ReadFileToString(path);
   const std::vector<DataLine> lines = SplitDataLines(text);
   if (times_ns != nullptr && times_ns->size() != lines.size()) {
     core::ThrowInputError(path.string(), "has " + std::to_string(lines.size()) + " poses but " +
@@ -316,7 +305,7 @@ void WriteTrajectoryKitti(const Trajectory& trajectory, const fs::path& path) {
 }
 
 TrajectoryFormat GuessTrajectoryFormat(const fs::path& path) {
-  const std::string text = ReadWholeFile(path);
+  const std::string text = core::ReadFileToString(path);
   const std::vector<DataLine> lines = SplitDataLines(text);
   if (!lines.empty()) {
     const std::size_t n = lines.front().fields.size();

@@ -27,17 +27,6 @@ namespace fs = std::filesystem;
 // ---------------------------------------------------------------------------------------------
 // Shared helpers
 
-std::string ReadWholeFile(const fs::path& path) {
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) core::ThrowInputError(path.string(), "is a folder, not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) core::ThrowInputError(path.string(), "cannot open for reading (missing file?)");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) core::ThrowInputError(path.string(), "read failed");
-  return std::move(buffer).str();
-}
-
 bool IsSpace(char c) {
   return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f';
 }
@@ -595,7 +584,7 @@ void WritePly(const Mesh& mesh, const fs::path& path, bool binary) {
 
 Mesh ReadPly(const fs::path& path) {
   const std::string file = path.string();
-  const std::string text = ReadWholeFile(path);
+  const std::string text = core::ReadFileToString(path);
   const PlyHeader header = ParsePlyHeader(text, file);
   PlyReader reader(text, header.data_offset, header.data_line, header.format, file);
 
@@ -770,7 +759,7 @@ void WriteObj(const Mesh& mesh, const fs::path& path) {
 
 Mesh ReadObj(const fs::path& path) {
   const std::string file = path.string();
-  const std::string text = ReadWholeFile(path);
+  const std::string text = core::ReadFileToString(path);
   Mesh mesh;
   std::vector<Color> colors;
   bool all_colored = true;
