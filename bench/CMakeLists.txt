@@ -3,3 +3,8 @@
 # Camera: KB8 projection, fisheye mask rectification (contour vs remap); see README_camera.md.
 add_executable(bench_camera bench_camera.cc)
 target_link_libraries(bench_camera PRIVATE dspslam_camera benchmark::benchmark)
+
+# Shape decoder: evaluation throughput, gradients, shipped vs DeepSDF 8x512; see README_decoder.md.
+add_executable(bench_decoder bench_decoder.cc)
+target_link_libraries(bench_decoder PRIVATE dspslam_shape benchmark::benchmark)
+

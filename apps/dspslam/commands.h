@@ -7,4 +7,7 @@ namespace dspslam::cli {
 /// `dspslam eval traj ...` (and later `eval objects`).
 void AddEvalCommands(CLI::App& app);
 
+/// `dspslam train-decoder --family NAME | --meshes DIR --out FILE`: class decoders.
+void AddTrainDecoderCommand(CLI::App& app);
+
 }  // namespace dspslam::cli

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   app.parse_complete_callback([&] { dspslam::core::SetupLogging(log_level); });
 
   dspslam::cli::AddEvalCommands(app);
+  dspslam::cli::AddTrainDecoderCommand(app);
 
   try {
     app.parse(argc, argv);

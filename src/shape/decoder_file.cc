@@ -1,0 +1,280 @@
+#include "shape/decoder_file.h"
+
+#include <array>
+#include <bit>
+#include <cmath>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <stdexcept>
+
+#include "core/error.h"
+#include "core/files.h"
+
+namespace dspslam::shape {
+namespace {
+
+constexpr std::uint32_t kMaxClassName = 256;
+constexpr std::uint32_t kMaxProvenance = 1 << 20;
+constexpr std::uint32_t kMaxTrainingCodes = 1 << 20;
+
+class ByteWriter {
+ public:
+  void U32(std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
+  }
+  void I32(std::int32_t v) { U32(static_cast<std::uint32_t>(v)); }
+  void U64(std::uint64_t v) {
+    for (int i = 0; i < 8; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
+  }
+  void F32(float v) { U32(std::bit_cast<std::uint32_t>(v)); }
+  void String(const std::string& s) {
+    U32(static_cast<std::uint32_t>(s.size()));
+    out_ += s;
+  }
+  void Raw(std::string_view s) { out_ += s; }
+  std::string& bytes() { return out_; }
+
+ private:
+  std::string out_;
+};
+
+class ByteReader {
+ public:
+  ByteReader(std::string_view data, std::string where) : data_(data), where_(std::move(where)) {}
+
+  [[noreturn]] void Fail(const std::string& field, const std::string& what) const {
+    core::ThrowInputError(where_, field + ": " + what);
+  }
+  void Need(std::size_t bytes, const std::string& field) const {
+    if (data_.size() - pos_ < bytes) {
+      Fail(field, "truncated file: needs " + std::to_string(bytes) + " bytes at offset " +
+                      std::to_string(pos_) + ", the file has " + std::to_string(data_.size()) +
+                      " bytes");
+    }
+  }
+  std::uint32_t U32(const std::string& field) {
+    Need(4, field);
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) {
+      v |= static_cast<std::uint32_t>(static_cast<unsigned char>(data_[pos_ + i])) << (8 * i);
+    }
+    pos_ += 4;
+    return v;
+  }
+  std::int32_t I32(const std::string& field) { return static_cast<std::int32_t>(U32(field)); }
+  std::uint64_t U64(const std::string& field) {
+    Need(8, field);
+    std::uint64_t v = 0;
+    for (int i = 0; i < 8; ++i) {
+      v |= static_cast<std::uint64_t>(static_cast<unsigned char>(data_[pos_ + i])) << (8 * i);
+    }
+    pos_ += 8;
+    return v;
+  }
+  float F32(const std::string& field) { return std::bit_cast<float>(U32(field)); }
+  /// A float that must be finite.
+  float Finite(const std::string& field) {
+    const float v = F32(field);
+    if (!std::isfinite(v)) Fail(field, "value is not finite");
+    return v;
+  }
+  std::string String(const std::string& field, std::uint32_t max_size) {
+    const std::uint32_t size = U32(field + " length");
+    if (size > max_size) {
+      Fail(field, "length " + std::to_string(size) + " exceeds the limit " +
+                      std::to_string(max_size));
+    }
+    Need(size, field);
+    std::string s(data_.substr(pos_, size));
+    pos_ += size;
+    return s;
+  }
+  // `count` finite floats into `out` (in file order).
+  void Floats(float* out, std::size_t count, const std::string& field) {
+    if (count > (data_.size() - pos_) / 4) Need(count * 4, field);
+    for (std::size_t i = 0; i < count; ++i) {
+      out[i] = F32(field);
+      if (!std::isfinite(out[i])) {
+        Fail(field, "value " + std::to_string(i) + " is not finite");
+      }
+    }
+  }
+  std::size_t pos() const { return pos_; }
+  std::size_t remaining() const { return data_.size() - pos_; }
+
+ private:
+  std::string_view data_;
+  std::string where_;
+  std::size_t pos_ = 0;
+};
+
+}  // namespace
+
+std::uint32_t Crc32(std::string_view bytes) {
+  static const std::array<std::uint32_t, 256> table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  std::uint32_t crc = 0xffffffffu;
+  for (char ch : bytes) crc = table[(crc ^ static_cast<unsigned char>(ch)) & 0xffu] ^ (crc >> 8);
+  return crc ^ 0xffffffffu;
+}
+
+std::string SerializeDecoder(const SdfDecoder& decoder) {
+  const DecoderArchitecture& a = decoder.architecture();
+  const DecoderInfo& info = decoder.info();
+  ByteWriter w;
+  w.Raw(kDecoderMagic);
+  w.U32(kDecoderFormatVersion);
+  w.String(info.class_name);
+  w.I32(a.code_size);
+  w.I32(a.hidden_layers);
+  w.I32(a.width);
+  w.U32(static_cast<std::uint32_t>(a.reinject_layers.size()));
+  for (int layer : a.reinject_layers) w.I32(layer);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) w.F32(info.canonical_rotation(r, c));
+  }
+  w.F32(info.canonical_scale);
+  w.F32(info.metres_per_unit);
+  for (int k = 0; k < 3; ++k) w.F32(info.mean_box[k]);
+  w.F32(info.clamp_distance);
+  w.F32(info.code_regularisation);
+  w.String(info.provenance);
+  for (int k = 0; k < a.code_size; ++k) w.F32(info.mean_code[k]);
+  w.U32(static_cast<std::uint32_t>(info.training_codes.cols()));
+  for (Eigen::Index j = 0; j < info.training_codes.cols(); ++j) {
+    for (int k = 0; k < a.code_size; ++k) w.F32(info.training_codes(k, j));
+  }
+  const std::vector<DecoderLayer>& layers = decoder.layers();
+  w.U32(static_cast<std::uint32_t>(layers.size()));
+  for (const DecoderLayer& layer : layers) {
+    w.U32(static_cast<std::uint32_t>(layer.weight.rows()));
+    w.U32(static_cast<std::uint32_t>(layer.weight.cols()));
+    for (Eigen::Index r = 0; r < layer.weight.rows(); ++r) {
+      for (Eigen::Index c = 0; c < layer.weight.cols(); ++c) w.F32(layer.weight(r, c));
+    }
+    for (Eigen::Index r = 0; r < layer.bias.size(); ++r) w.F32(layer.bias(r));
+  }
+  const std::uint32_t checksum = Crc32(w.bytes());
+  w.U32(checksum);
+  return std::move(w.bytes());
+}
+
+SdfDecoder ParseDecoder(std::string_view bytes, const std::string& where) {
+  ByteReader r(bytes, where);
+  if (bytes.size() < kDecoderMagic.size() || bytes.substr(0, kDecoderMagic.size()) != kDecoderMagic) {
+    r.Fail("magic", "not a decoder file (the first 8 bytes are not \\x89DSDF\\r\\n\\x1a)");
+  }
+  r.U64("magic");  // skip the 8 magic bytes
+  const std::uint32_t version = r.U32("version");
+  if (version != kDecoderFormatVersion) {
+    r.Fail("version", "unsupported format version " + std::to_string(version) + " (this build reads " +
+                          std::to_string(kDecoderFormatVersion) + ")");
+  }
+  DecoderInfo info;
+  info.class_name = r.String("class_name", kMaxClassName);
+  DecoderArchitecture a;
+  a.code_size = r.I32("code_size");
+  a.hidden_layers = r.I32("hidden_layers");
+  a.width = r.I32("width");
+  const std::uint32_t num_reinject = r.U32("reinject_count");
+  if (num_reinject > 64) r.Fail("reinject_count", std::to_string(num_reinject) + " exceeds 64");
+  a.reinject_layers.clear();
+  for (std::uint32_t i = 0; i < num_reinject; ++i) a.reinject_layers.push_back(r.I32("reinject_layers"));
+  try {
+    a.Check();
+  } catch (const std::invalid_argument& e) {
+    r.Fail("architecture", e.what());
+  }
+  for (int row = 0; row < 3; ++row) {
+    for (int col = 0; col < 3; ++col) info.canonical_rotation(row, col) = r.Finite("canonical_rotation");
+  }
+  info.canonical_scale = r.Finite("canonical_scale");
+  info.metres_per_unit = r.Finite("metres_per_unit");
+  for (int k = 0; k < 3; ++k) info.mean_box[k] = r.Finite("mean_box");
+  info.clamp_distance = r.Finite("clamp_distance");
+  info.code_regularisation = r.Finite("code_regularisation");
+  info.provenance = r.String("provenance", kMaxProvenance);
+  info.mean_code.resize(a.code_size);
+  r.Floats(info.mean_code.data(), a.code_size, "mean_code");
+  const std::uint32_t num_codes = r.U32("training_code_count");
+  if (num_codes > kMaxTrainingCodes) {
+    r.Fail("training_code_count", std::to_string(num_codes) + " exceeds the limit");
+  }
+  info.training_codes.resize(a.code_size, num_codes);
+  r.Floats(info.training_codes.data(), static_cast<std::size_t>(a.code_size) * num_codes,
+           "training_codes");
+  const std::uint32_t num_layers = r.U32("layer_count");
+  if (static_cast<int>(num_layers) != a.NumLinearLayers()) {
+    r.Fail("layer_count", std::to_string(num_layers) + " layers, the architecture has " +
+                              std::to_string(a.NumLinearLayers()));
+  }
+  std::vector<DecoderLayer> layers(num_layers);
+  for (std::uint32_t l = 0; l < num_layers; ++l) {
+    const std::string name = "layer " + std::to_string(l);
+    const std::uint32_t rows = r.U32(name + " rows");
+    const std::uint32_t cols = r.U32(name + " cols");
+    if (static_cast<int>(rows) != a.LayerOutputs(static_cast<int>(l)) ||
+        static_cast<int>(cols) != a.LayerInputs(static_cast<int>(l))) {
+      r.Fail(name + " size", std::to_string(rows) + "x" + std::to_string(cols) +
+                                 " disagrees with the architecture (" +
+                                 std::to_string(a.LayerOutputs(static_cast<int>(l))) + "x" +
+                                 std::to_string(a.LayerInputs(static_cast<int>(l))) + ")");
+    }
+    // Row-major in the file, column-major in memory: read into the transpose.
+    Eigen::MatrixXf transposed(cols, rows);
+    r.Floats(transposed.data(), static_cast<std::size_t>(rows) * cols, name + " weight");
+    layers[l].weight = transposed.transpose();
+    layers[l].bias.resize(rows);
+    r.Floats(layers[l].bias.data(), rows, name + " bias");
+  }
+  const std::size_t body = r.pos();
+  const std::uint32_t stored = r.U32("checksum");
+  if (r.remaining() != 0) {
+    r.Fail("checksum", std::to_string(r.remaining()) + " unexpected bytes after the checksum");
+  }
+  const std::uint32_t computed = Crc32(bytes.substr(0, body));
+  if (stored != computed) {
+    std::ostringstream msg;
+    msg << "mismatch (stored 0x" << std::hex << stored << ", computed 0x" << computed
+        << "): the file is corrupt";
+    r.Fail("checksum", msg.str());
+  }
+  try {
+    return SdfDecoder(std::move(a), std::move(layers), std::move(info));
+  } catch (const std::invalid_argument& e) {
+    r.Fail("content", e.what());
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+std::string SdfDecoder::ToBytes() const { return SerializeDecoder(*this); }
+
+SdfDecoder SdfDecoder::FromBytes(std::string_view bytes, const std::string& where) {
+  return ParseDecoder(bytes, where);
+}
+
+SdfDecoder SdfDecoder::Load(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) core::ThrowInputError(path.string(), "cannot open decoder file");
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) core::ThrowInputError(path.string(), "read error");
+  return ParseDecoder(bytes, path.string());
+}
+
+void SdfDecoder::Save(const std::filesystem::path& path) const {
+  const std::string bytes = ToBytes();
+  core::WriteFileAtomically(path, [&](std::ostream& out) {
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  });
+}
+
+}  // namespace dspslam::shape
