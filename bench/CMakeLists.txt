@@ -8,3 +8,8 @@ target_link_libraries(bench_camera PRIVATE dspslam_camera benchmark::benchmark)
 add_executable(bench_decoder bench_decoder.cc)
 target_link_libraries(bench_decoder PRIVATE dspslam_shape benchmark::benchmark)
 
+# Shape: object reconstruction (pose + shape optimisation) and decoder mesh extraction for the
+# shipped and the 8x512 DeepSDF architectures; see README_shape.md.
+add_executable(bench_shape bench_shape.cc)
+target_link_libraries(bench_shape PRIVATE dspslam_shape benchmark::benchmark)
+target_compile_definitions(bench_shape PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

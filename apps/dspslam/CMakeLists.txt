@@ -1,7 +1,7 @@
 # The one CLI, `dspslam`, with a subcommand per job; each subcommand lives in its own cmd_*.cc.
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_executable(dspslam ${cli_sources})
-target_link_libraries(dspslam PRIVATE dspslam_eval dspslam_io dspslam_camera dspslam_shape dspslam_core CLI11::CLI11)
+target_link_libraries(dspslam PRIVATE dspslam_sim dspslam_eval dspslam_io dspslam_camera dspslam_shape dspslam_core CLI11::CLI11)
 
 # End-to-end test of `dspslam eval traj`: runs the built binary on tests/data. Its source sits in
 # tests/ so that the *.cc glob above does not put it into the binary.

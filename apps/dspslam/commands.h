@@ -7,7 +7,13 @@ namespace dspslam::cli {
 /// `dspslam eval traj ...` (and later `eval objects`).
 void AddEvalCommands(CLI::App& app);
 
+/// `dspslam sim --preset NAME [--seed N] --out DIR`: synthetic sequences with ground truth.
+void AddSimCommand(CLI::App& app);
+
 /// `dspslam train-decoder --family NAME | --meshes DIR --out FILE`: class decoders.
 void AddTrainDecoderCommand(CLI::App& app);
+
+/// `dspslam shape fit|eval ...`: evaluate class decoders (cmd_shape.cc).
+void AddShapeCommands(CLI::App& app);
 
 }  // namespace dspslam::cli

@@ -21,6 +21,8 @@ int main(int argc, char** argv) {
   app.parse_complete_callback([&] { dspslam::core::SetupLogging(log_level); });
 
   dspslam::cli::AddEvalCommands(app);
+  dspslam::cli::AddSimCommand(app);
+  dspslam::cli::AddShapeCommands(app);
   dspslam::cli::AddTrainDecoderCommand(app);
 
   try {
