@@ -9,6 +9,7 @@ PACKAGES=(
   libopencv-dev
   libspdlog-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libembree-dev
 )
 
 missing=()

@@ -1,0 +1,80 @@
+#pragma once
+// A rotating multi-beam LiDAR: `beams` lasers spread evenly over [vertical_min, vertical_max],
+// fired together once per azimuth step while the head turns clockwise seen from above (like a
+// Velodyne), one turn per sweep. Each column has its own time, the sensor's pose at that time
+// comes from the route and the objects move meanwhile (Embree motion blur), so scans are
+// motion-distorted exactly like a real sensor's: points are in the LiDAR frame *at their own
+// firing time*, with time_offset relative to the scan's reference time, which is the middle of
+// the sweep (the moment the head faces forward, +x of the LiDAR).
+//
+// Sweep of scan j: azimuth φ(τ) = π − 2π (τ − τ_start)/T, τ ∈ [t_ref − T/2, t_ref + T/2),
+// i.e. it starts facing backwards, passes forward (φ = 0) at t_ref. Hits on objects are refined
+// onto the exact SDF surface of the object's shape family (a few sphere-tracing steps from the
+// mesh hit), so points on objects lie on the parametric surface up to the range noise. Range
+// noise is Gaussian along the beam, dropouts are random, and nothing returns from the sky,
+// beyond max_range or closer than min_range.
+#include <cstdint>
+#include <vector>
+
+#include "geometry/se3.h"
+#include "lidar/lidar_scan.h"
+#include "sim/objects.h"
+#include "sim/route.h"
+#include "sim/scene.h"
+#include "sim/world.h"
+
+namespace dspslam::sim {
+
+struct LidarSimOptions {
+  bool enabled = true;             ///< write LiDAR scans
+  int beams = 32;                  ///< lasers
+  double vertical_min_deg = -25.0; ///< lowest beam elevation
+  double vertical_max_deg = 15.0;  ///< highest beam elevation
+  double azimuth_step_deg = 0.2;   ///< angle between firings
+  double rate_hz = 10.0;           ///< sweeps per second
+  double range_noise = 0.02;       ///< σ of the range noise, m (0: off)
+  double dropout = 0.02;           ///< probability that a return is lost (0: none)
+  double min_range = 1.0;          ///< m
+  double max_range = 120.0;        ///< m
+  double start_delay_s = 0.043;    ///< first scan reference time after the first camera frame, s
+};
+
+class LidarSimulator {
+ public:
+  LidarSimulator(const LidarSimOptions& options, const World& world,
+                 const std::vector<SimObject>& objects, RayScene* scene, const Route& route,
+                 const geometry::SE3& T_body_lidar, uint64_t seed);
+
+  /// Sweep duration T = 1 / rate.
+  double period() const { return 1.0 / options_.rate_hz; }
+
+  /// Simulates the sweep around reference route time t_ref (seconds); sets the scene's object
+  /// poses for the sweep interval. labels (optional) gets the object id (0 = none) of every
+  /// point, in point order. `scan_key` distinguishes sweeps in the noise hashes.
+  lidar::LidarScan Sweep(double t_ref, uint64_t scan_key, int threads,
+                         std::vector<uint16_t>* labels = nullptr) const;
+
+  const LidarSimOptions& options() const { return options_; }
+
+ private:
+  LidarSimOptions options_;
+  const World& world_;
+  const std::vector<SimObject>& objects_;
+  RayScene* scene_;
+  const Route& route_;
+  geometry::SE3 T_body_lidar_;
+  uint64_t seed_;
+  int columns_ = 0;
+  std::vector<Eigen::Vector3d> directions_;  ///< per (column, beam), LiDAR frame, unit
+  struct Return {
+    lidar::LidarPoint p;
+    uint16_t label = 0;
+    bool valid = false;
+  };
+  mutable std::vector<Return> returns_;  ///< scratch, reused between sweeps
+};
+
+/// Checks LiDAR options; throws std::invalid_argument("lidar.<name> = ...: expected ...").
+void CheckLidarSimOptions(const LidarSimOptions& options);
+
+}  // namespace dspslam::sim

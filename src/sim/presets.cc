@@ -1,0 +1,118 @@
+#include "sim/presets.h"
+
+#include "core/error.h"
+
+namespace dspslam::sim {
+namespace {
+
+void Realistic(DetectorOptions* d, double scale) {
+  d->miss_rate = 0.05 * scale;
+  d->false_positives = 0.3 * scale;
+  d->false_positives_3d = 0.2 * scale;
+  d->mask_morph_jitter_px = 1;
+  d->box_noise = 0.02 * scale;
+  d->class_confusion = 0.02 * scale;
+  d->center_noise = 0.08 * scale;
+  d->size_noise = 0.04 * scale;
+  d->yaw_noise_deg = 3.0 * scale;
+}
+
+camera::CameraOptions Pinhole(int w, int h, double f, double fps) {
+  camera::CameraOptions c = SimOptions::DefaultCamera();
+  c.width = w;
+  c.height = h;
+  c.fx = c.fy = f;
+  c.cx = 0.5 * (w - 1);
+  c.cy = 0.5 * (h - 1);
+  c.fps = fps;
+  return c;
+}
+
+}  // namespace
+
+std::vector<std::string> PresetNames() { return {"tiny", "demo", "fisheye", "loop", "stress"}; }
+
+std::string PresetDescription(std::string_view name) {
+  if (name == "tiny") return "416x128 pinhole + 32-beam LiDAR, 2 s, every class (unit tests)";
+  if (name == "demo") return "1242x375 pinhole (KITTI-like) + LiDAR, 20 s through two turns, all classes";
+  if (name == "fisheye") return "1024x768 Kannala-Brandt fisheye (190 deg) + LiDAR, 15 s";
+  if (name == "loop") return "1242x375 grey pinhole at 10 Hz + LiDAR, around a block and past the start";
+  if (name == "stress") return "1242x375 pinhole + LiDAR, 20 s of crowded streets (>= 60 objects)";
+  return "";
+}
+
+SimOptions MakePreset(std::string_view name, uint64_t seed) {
+  SimOptions o;
+  o.preset = std::string(name);
+  o.seed = seed;
+  if (name == "tiny") {
+    o.duration_s = 2.0;
+    o.city.streets_x = 3;
+    o.city.streets_y = 3;
+    o.route.nodes = {{0, 1}, {1, 1}, {1, 2}};
+    o.route.start_fraction = 0.45;
+    o.camera = Pinhole(416, 128, 150.0, 25.0);
+    o.objects.parking_density = 0.9;
+    o.objects.pedestrian_density = 0.3;
+    o.objects.mesh_cell = 0.05;
+    o.objects.mesh_resolution_max = 96;
+    o.lidar.start_delay_s = 0.031;
+    return o;
+  }
+  if (name == "demo") {
+    o.duration_s = 20.0;
+    o.route.nodes = {{0, 1}, {1, 1}, {1, 2}, {2, 2}, {3, 2}};
+    o.route.start_fraction = 0.3;
+    Realistic(&o.detector, 1.0);
+    return o;
+  }
+  if (name == "fisheye") {
+    o.duration_s = 15.0;
+    o.route.nodes = {{0, 2}, {1, 2}, {1, 1}, {2, 1}, {3, 1}};
+    o.route.start_fraction = 0.35;
+    camera::CameraOptions c = SimOptions::DefaultCamera();
+    c.type = camera::CameraType::kKannalaBrandt8;
+    c.width = 1024;
+    c.height = 768;
+    c.fx = c.fy = 305.0;
+    c.cx = 511.5;
+    c.cy = 383.5;
+    c.distortion = {0.02, -0.005, 0.001, 0.0, 0.0};
+    c.fps = 25.0;
+    o.camera = c;
+    o.render.field_of_view_deg = 190.0;
+    o.rig.camera_pitch_deg = 5.0;
+    Realistic(&o.detector, 1.0);
+    return o;
+  }
+  if (name == "loop") {
+    o.duration_s = 0.0;  // the whole route
+    o.route.nodes = {{1, 1}, {2, 1}, {2, 2}, {1, 2}, {1, 1}, {2, 1}};
+    o.route.start_fraction = 0.3;
+    o.camera.fps = 10.0;
+    o.render.color = false;
+    o.objects.moving_cars = 0;
+    Realistic(&o.detector, 1.0);
+    return o;
+  }
+  if (name == "stress") {
+    o.duration_s = 20.0;
+    o.route.nodes = {{0, 1}, {1, 1}, {1, 2}, {2, 2}, {3, 2}};
+    o.route.start_fraction = 0.3;
+    o.route.cruise_speed = 8.0;
+    o.objects.parking_density = 0.97;
+    o.objects.pedestrian_density = 0.4;
+    o.objects.group_share = 0.8;
+    o.objects.bus_share = 0.15;
+    o.objects.motorcycle_share = 0.2;
+    o.objects.moving_cars = 1;
+    o.objects.moving_pedestrians = 4;
+    Realistic(&o.detector, 1.5);
+    return o;
+  }
+  std::string known;
+  for (const std::string& n : PresetNames()) known += (known.empty() ? "" : ", ") + n;
+  core::ThrowInputError("sim preset '" + std::string(name) + "'", "unknown; expected one of " + known);
+}
+
+}  // namespace dspslam::sim
