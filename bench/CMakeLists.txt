@@ -13,3 +13,8 @@ target_link_libraries(bench_decoder PRIVATE dspslam_shape benchmark::benchmark)
 add_executable(bench_shape bench_shape.cc)
 target_link_libraries(bench_shape PRIVATE dspslam_shape benchmark::benchmark)
 target_compile_definitions(bench_shape PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Simulator: generation speed, ORB features per frame, doc snapshots (a plain program: one run of a
+# preset is the measurement); see README.md.
+add_executable(bench_sim bench_sim.cc)
+target_link_libraries(bench_sim PRIVATE dspslam_sim opencv_features2d)
