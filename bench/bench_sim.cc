@@ -12,7 +12,8 @@
 //         orbslam  ORB-SLAM's extractor logic without descriptors: 2000 features spread over
 //                  8 levels (1.2), FAST 20 in 35-pixel cells with a retry at 7 in cells that
 //                  find none, and per level at most its share of the 2000 (their quadtree
-//                  keeps min(share, corners found)).
+//                  keeps min(share, corners found)); also the uncapped FAST-20 corners at
+//                  full resolution and the share of 35-pixel cells that have one.
 //       prints the median, minimum and mean of each over the frames.
 #include <sys/resource.h>
 
@@ -42,7 +43,12 @@ double CpuSeconds() {
   return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
-int OrbSlamCount(const cv::Mat& grey) {
+struct LevelZero {
+  int fast20 = 0;          ///< FAST-20 corners at full resolution (no cap, non-max suppressed)
+  double coverage = 0.0;   ///< share of the 35-pixel cells with at least one of them
+};
+
+int OrbSlamCount(const cv::Mat& grey, LevelZero* l0) {
   const int n_features = 2000, levels = 8;
   const double scale = 1.2;
   const int cell = 35, edge = 19;
@@ -72,10 +78,15 @@ int OrbSlamCount(const cv::Mat& grey) {
         const cv::Rect r(cx, cy, std::min(wc + 6, x1 - cx), std::min(hc + 6, y1 - cy));
         std::vector<cv::KeyPoint> kp;
         cv::FAST(level(r), kp, 20, true);
+        if (l == 0) {
+          l0->fast20 += static_cast<int>(kp.size());
+          if (!kp.empty()) l0->coverage += 1.0;
+        }
         if (kp.empty()) cv::FAST(level(r), kp, 7, true);
         found += static_cast<int>(kp.size());
       }
     }
+    if (l == 0) l0->coverage /= nx * ny;
     total += std::min(share, found);
   }
   return total;
@@ -107,7 +118,7 @@ int Orb(int argc, char** argv) {
     if (std::string(argv[i]) == "--every") every = std::max(1, std::atoi(argv[i + 1]));
   auto seq = dspslam::io::OpenGenericSequence(dir);
   const cv::Ptr<cv::ORB> orb = cv::ORB::create(2000, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20);
-  std::vector<int> cv_counts, slam_counts;
+  std::vector<int> cv_counts, slam_counts, fast20, coverage;
   for (int k = 0; k < seq->info().num_frames(); k += every) {
     const auto frame = seq->ReadFrame(k);
     cv::Mat grey;
@@ -116,12 +127,18 @@ int Orb(int argc, char** argv) {
     std::vector<cv::KeyPoint> kp;
     orb->detect(grey, kp);
     cv_counts.push_back(static_cast<int>(kp.size()));
-    slam_counts.push_back(OrbSlamCount(grey));
+    LevelZero l0;
+    slam_counts.push_back(OrbSlamCount(grey, &l0));
+    fast20.push_back(l0.fast20);
+    coverage.push_back(static_cast<int>(std::lround(100.0 * l0.coverage)));
   }
   const Stats a = Summarise(cv_counts), b = Summarise(slam_counts);
   std::printf("%s: %zu frames (every %d)\n", dir.string().c_str(), cv_counts.size(), every);
   std::printf("  cv_orb   median %.0f  min %.0f  mean %.0f\n", a.median, a.min, a.mean);
   std::printf("  orbslam  median %.0f  min %.0f  mean %.0f\n", b.median, b.min, b.mean);
+  const Stats c = Summarise(fast20), d = Summarise(coverage);
+  std::printf("  level-0 FAST-20 corners (uncapped)  median %.0f  min %.0f  mean %.0f\n", c.median, c.min, c.mean);
+  std::printf("  level-0 35-px cells with a FAST-20 corner  median %.0f %%  min %.0f %%\n", d.median, d.min);
   return 0;
 }
 

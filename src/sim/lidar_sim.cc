@@ -23,8 +23,19 @@ constexpr double kPi = std::numbers::pi;
 /// shape's mesh): |t - t0| <= 0.1 m; nullopt when the ray does not cross the surface there.
 std::optional<double> RefineOnSdf(const shape::ParametricShape& shape, const Vector3d& o,
                                   const Vector3d& d, double t0) {
-  constexpr double kReach = 0.1, kMinStep = 2e-3;
+  constexpr double kReach = 0.1, kMinStep = 2e-3, kTolerance = 1e-5;
   auto sdf = [&](double t) { return shape.Sdf(o + t * d); };
+  // Usually a few sphere-tracing steps converge (from outside they stop at the first surface,
+  // from inside they step back to the entry point, never past it).
+  {
+    double t = t0;
+    for (int i = 0; i < 6; ++i) {
+      const double s = sdf(t);
+      if (std::abs(s) < kTolerance) return t;
+      t += s;
+      if (std::abs(t - t0) > kReach) break;
+    }
+  }
   double t_out = t0, t_in = t0;  // outside (sdf > 0) and inside (sdf <= 0) ends of a bracket
   const double s0 = sdf(t0);
   if (s0 > 0.0) {
@@ -59,7 +70,7 @@ std::optional<double> RefineOnSdf(const shape::ParametricShape& shape, const Vec
       s = sp;
     }
   }
-  for (int i = 0; i < 30 && t_in - t_out > 1e-6; ++i) {
+  for (int i = 0; i < 30 && t_in - t_out > kTolerance; ++i) {
     const double m = 0.5 * (t_out + t_in);
     (sdf(m) > 0.0 ? t_out : t_in) = m;
   }
@@ -172,7 +183,7 @@ lidar::LidarScan LidarSimulator::Sweep(double t_ref, uint64_t scan_key, int thre
             }
             const uint64_t h = Hash(key, static_cast<uint64_t>(c), static_cast<uint64_t>(b));
             if (dropout > 0.0 && ToUnit(h) < dropout) continue;
-            if (noise > 0.f) range += noise * HashNormal(Mix64(h ^ 0x3c6ef372fe94f82aULL));
+            if (noise > 0.f) range += noise * HashNormalFast(Mix64(h ^ 0x3c6ef372fe94f82aULL));
             if (range < options_.min_range || range > options_.max_range) continue;
             // Intensity from the surface's albedo (coarse) and the incidence angle.
             const SurfacePoint sp = EvaluateHit(world_, objects_, poses, hit, org, dir, 0.05f);

@@ -222,6 +222,12 @@ class Placer {
     occupied_.push_back(f);
     reserved_.push_back(true);
   }
+  /// True when no street furniture overlaps f.
+  bool NoObstacleIn(const Footprint& f) const {
+    for (const Footprint& o : obstacles_)
+      if (Overlap(f, o)) return false;
+    return true;
+  }
   /// True when no placed object (reserved regions do not count) overlaps f.
   bool NoObjectIn(const Footprint& f) const {
     for (size_t k = 0; k < occupied_.size(); ++k)
@@ -378,12 +384,21 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
       const Vector2d mid = start + dir * 0.5 * walk;
       const Footprint swept{mid, Vector2d(0.5 * walk + 0.5 * c.dims.x() + 0.2, 0.5 * c.dims.y() + 0.2), yaw};
       if (placer.Place(c, start, yaw, kh, "walking", 0.15, &m, &swept)) {
-        // Keep the parking strip and the sidewalk in front of the first metres of the walk free
-        // (line of sight from the road).
+        // Keep the parking strip and the sidewalk between the road and the walker free where the
+        // walker is when the ego vehicle passes closest (line of sight from the road).
+        double best_t = 0.0, best_d = 1e18;
+        for (double t = 0.0; t <= duration; t += 0.1) {
+          const Vector2d w = start + dir * m.DistanceAt(t);
+          const double d = (route.BodyPose(t).translation().head<2>() - w).norm();
+          if (d < best_d) {
+            best_d = d;
+            best_t = t;
+          }
+        }
+        const double a_pass = a_start + along_sign * m.DistanceAt(best_t);
         const double lat_lo = city.lane_offset + city.lane_half_width;
         const double lat_hi = lateral - 0.45;
-        const double a_mid = a_start + along_sign * 1.5;
-        placer.Reserve({side.At(a_mid, 0.5 * (lat_lo + lat_hi)), Vector2d(2.5, 0.5 * (lat_hi - lat_lo)), side.AlongYaw()});
+        placer.Reserve({side.At(a_pass, 0.5 * (lat_lo + lat_hi)), Vector2d(3.0, 0.5 * (lat_hi - lat_lo)), side.AlongYaw()});
       }
     }
   }
@@ -432,7 +447,11 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
         const double lat_lo = city.lane_offset + city.lane_half_width;
         const Footprint corridor{r.side.At(u, 0.5 * (lat_lo + rhw)), Vector2d(half_along, 0.5 * (rhw - lat_lo)),
                                  r.side.AlongYaw()};
-        if (!placer.NoObjectIn(corridor)) {
+        // Nor may street furniture stand between the kerb and the group.
+        const double lat_in = lateral_c - 0.35;
+        const Footprint walk{r.side.At(u, 0.5 * (rhw + lat_in)), Vector2d(half_along - 0.3, 0.5 * (lat_in - rhw)),
+                             r.side.AlongYaw()};
+        if (!placer.NoObjectIn(corridor) || !placer.NoObstacleIn(walk)) {
           u += rng.Uniform(1.0, 3.0);
           continue;
         }
@@ -509,11 +528,21 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
       if (u + len > r.a1) break;
       const double lateral = rhw - 0.2 - 0.5 * c.dims.y() + rng.Uniform(-0.08, 0.05);
       const double yaw = yaw0 + rng.Uniform(-0.03, 0.03);
-      const bool ok = placer.Place(c, r.side.At(u + 0.5 * len, lateral), yaw, 0.0, "parked");
+      // Slide forward to the next spot where it fits (buses look further: tree-free stretches).
+      const double reach = bus ? 25.0 : 8.0;
+      bool ok = false;
+      double v = u;
+      for (; v <= u + reach && v + len <= r.a1; v += 0.5) {
+        if (placer.Place(c, r.side.At(v + 0.5 * len, lateral), yaw, 0.0, "parked")) {
+          ok = true;
+          break;
+        }
+      }
       if (!ok) {
         u += 1.0;
         continue;
       }
+      u = v;
       u += len + rng.Uniform(0.6, 1.6);
       if (bus) {
         // A car right next to the bus.

@@ -37,7 +37,7 @@ std::string PresetDescription(std::string_view name) {
   if (name == "demo") return "1242x375 pinhole (KITTI-like) + LiDAR, 20 s through two turns, all classes";
   if (name == "fisheye") return "1024x768 Kannala-Brandt fisheye (190 deg) + LiDAR, 15 s";
   if (name == "loop") return "1242x375 grey pinhole at 10 Hz + LiDAR, around a block and past the start";
-  if (name == "stress") return "1242x375 pinhole + LiDAR, 20 s of crowded streets (>= 60 objects)";
+  if (name == "stress") return "1242x375 pinhole + LiDAR, 24 s of crowded streets (>= 60 objects)";
   return "";
 }
 
@@ -63,6 +63,8 @@ SimOptions MakePreset(std::string_view name, uint64_t seed) {
     o.duration_s = 20.0;
     o.route.nodes = {{0, 1}, {1, 1}, {1, 2}, {2, 2}, {3, 2}};
     o.route.start_fraction = 0.3;
+    o.objects.bus_share = 0.15;
+    o.objects.motorcycle_share = 0.2;
     Realistic(&o.detector, 1.0);
     return o;
   }
@@ -96,15 +98,15 @@ SimOptions MakePreset(std::string_view name, uint64_t seed) {
     return o;
   }
   if (name == "stress") {
-    o.duration_s = 20.0;
+    o.duration_s = 24.0;
     o.route.nodes = {{0, 1}, {1, 1}, {1, 2}, {2, 2}, {3, 2}};
     o.route.start_fraction = 0.3;
     o.route.cruise_speed = 8.0;
     o.objects.parking_density = 0.97;
-    o.objects.pedestrian_density = 0.4;
+    o.objects.pedestrian_density = 0.3;
     o.objects.group_share = 0.8;
     o.objects.bus_share = 0.15;
-    o.objects.motorcycle_share = 0.2;
+    o.objects.motorcycle_share = 0.3;
     o.objects.moving_cars = 1;
     o.objects.moving_pedestrians = 4;
     Realistic(&o.detector, 1.5);

@@ -4,7 +4,7 @@
 //   demo     pinhole 1242×375 (KITTI-like) + LiDAR, 20 s through two turns, all classes
 //   fisheye  Kannala-Brandt 1024×768 with a 190° field of view + LiDAR, 15 s
 //   loop     pinhole 1242×375 grey at 10 Hz + LiDAR, once around a block and past the start
-//   stress   pinhole 1242×375 + LiDAR, 20 s of crowded streets (≥ 60 objects seen)
+//   stress   pinhole 1242×375 + LiDAR, 24 s of crowded streets (≥ 60 objects seen)
 #include <cstdint>
 #include <string>
 #include <string_view>

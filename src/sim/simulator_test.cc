@@ -4,6 +4,7 @@
 #include "sim/simulator.h"
 
 #include <gtest/gtest.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <fstream>
@@ -164,6 +165,8 @@ TEST_F(TinySim, EveryClassIsPlacedAndSeen) {
 void CheckMasksAgainstMeshes(Simulator* sim, const std::vector<int>& frames,
                              const std::function<cv::Mat(int)>& mask_of, int* objects_checked) {
   const camera::CameraModel& cam = *sim->camera();
+  // Pixels beyond the lens circle are black and carry no id (render.field_of_view_deg).
+  const double lens_half_angle = 0.5 * sim->options().render.field_of_view_deg * 3.14159265358979 / 180.0;
   int checked = 0;
   double all_area = 0, all_agree = 0;
   for (int f : frames) {
@@ -183,6 +186,7 @@ void CheckMasksAgainstMeshes(Simulator* sim, const std::vector<int>& frames,
         const geometry::Vec3 c = T_cam_obj * o.mesh.vertices[tri.z()].cast<double>();
         const geometry::Vec3 m = (a + b + c) / 3.0;
         if (-(b - a).cross(c - a).normalized().dot(m.normalized()) < 0.05) continue;  // not facing
+        if (lens_half_angle > 0 && std::acos(m.normalized().z()) > lens_half_angle - 0.02) continue;
         const auto ua = cam.Project(a), ub = cam.Project(b), uc = cam.Project(c), um = cam.Project(m);
         if (!ua || !ub || !uc || !um || !cam.InImage(*um, 1.0)) continue;
         const double px = 0.5 * std::abs((*ub - *ua).x() * (*uc - *ua).y() - (*ub - *ua).y() * (*uc - *ua).x());
@@ -207,8 +211,8 @@ void CheckMasksAgainstMeshes(Simulator* sim, const std::vector<int>& frames,
     }
   }
   EXPECT_GE(all_agree, 0.97 * all_area);
-  std::printf("masks vs projected meshes: %.0f of %.0f px (%.1f %%) of the visible projections carry the id\n",
-              all_agree, all_area, all_area > 0 ? 100.0 * all_agree / all_area : 0.0);
+  spdlog::info("masks vs projected meshes: {:.0f} of {:.0f} px ({:.1f} %) of the visible projections carry the id",
+               all_agree, all_area, all_area > 0 ? 100.0 * all_agree / all_area : 0.0);
   *objects_checked = checked;
 }
 

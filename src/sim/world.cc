@@ -456,7 +456,7 @@ void World::Build(uint64_t seed) {
   };
   auto add_tree = [&](const Vector2d& p) {
     const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
-    const float trunk_h = static_cast<float>(rng.Uniform(3.0, 4.2));
+    const float trunk_h = static_cast<float>(rng.Uniform(3.6, 4.6));
     const float r = static_cast<float>(rng.Uniform(0.12, 0.2));
     Surface bark;
     bark.kind = SurfaceKind::kBark;
@@ -472,13 +472,14 @@ void World::Build(uint64_t seed) {
     leaves.seed = static_cast<uint32_t>(rng.Bits());
     const uint32_t lid = mb.AddSurface(leaves);
     const Vector3f c = base + Vector3f(0.f, 0.f, trunk_h + 0.55f * cr);
-    mb.Blob(c, Vector3f(cr, cr, cr * 0.85f), 2, 0.35f, leaves.seed, lid);
+    mb.Blob(c, Vector3f(cr, cr, cr * 0.75f), 2, 0.35f, leaves.seed, lid);
     // A second, smaller lobe.
     const float a = static_cast<float>(rng.Uniform(0.0, 2.0 * std::numbers::pi));
     const Vector3f off(0.6f * cr * std::cos(a), 0.6f * cr * std::sin(a), 0.45f * cr);
     mb.Blob(c + off, Vector3f::Constant(0.6f * cr), 1, 0.4f, leaves.seed + 7, lid);
     const double crown_r = 1.6 * cr;
-    obstacles_.push_back({p, Vector2d::Constant(r + 0.35), Vector2d::UnitX(), crown_r, trunk_h + 0.55 * cr - 1.15 * cr});
+    // Lowest point of the crown: centre − z radius × (1 + the largest bump).
+    obstacles_.push_back({p, Vector2d::Constant(r + 0.35), Vector2d::UnitX(), crown_r, trunk_h + 0.55 * cr - 0.75 * cr * 1.45});
   };
   auto add_clutter = [&](const Vector2d& p, const Vector2d& along) {
     const int kind = rng.UniformInt(0, 4);
@@ -569,9 +570,15 @@ void World::Build(uint64_t seed) {
             }
           }
           if (o.tree_spacing > 0) {
+            // A stretch without trees on most sidewalks (a bus stop): room for tall vehicles.
+            double stop0 = 1e18, stop1 = -1e18;
+            if (a1 - a0 > 40.0 && rng.Bernoulli(0.7)) {
+              stop0 = rng.Uniform(a0 + 8.0, a1 - 32.0);
+              stop1 = stop0 + 24.0;
+            }
             for (double u = a0 + rng.Uniform(3.0, o.tree_spacing); u < a1 - 3.0;
                  u += o.tree_spacing * rng.Uniform(0.6, 1.4)) {
-              if (!free_at(u, 1.0)) continue;
+              if (!free_at(u, 1.0) || (u > stop0 - 4.0 && u < stop1 + 4.0)) continue;
               add_tree(at(u, rhw + 0.9));
               used.emplace_back(u, 1.0);
             }
