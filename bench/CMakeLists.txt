@@ -18,3 +18,16 @@ target_compile_definitions(bench_shape PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOU
 # preset is the measurement); see README.md.
 add_executable(bench_sim bench_sim.cc)
 target_link_libraries(bench_sim PRIVATE dspslam_sim opencv_features2d)
+
+# LiDAR depth association: rectify keypoints vs distort points, coverage; see README.md.
+add_executable(bench_lidar bench_lidar.cc)
+target_link_libraries(bench_lidar PRIVATE dspslam_lidar dspslam_io opencv_features2d opencv_imgproc)
+
+# Features: ORB extraction (Extract vs cv::ORB::detectAndCompute) and spatial spread (a plain
+# program); see README.md.
+add_executable(bench_features bench_features.cc)
+target_link_libraries(bench_features PRIVATE dspslam_features opencv_imgcodecs)
+
+# Optim: pose-only optimisation and local bundle adjustment; see README.md.
+add_executable(bench_optim bench_optim.cc)
+target_link_libraries(bench_optim PRIVATE dspslam_optim benchmark::benchmark)

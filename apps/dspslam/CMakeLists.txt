@@ -1,7 +1,12 @@
 # The one CLI, `dspslam`, with a subcommand per job; each subcommand lives in its own cmd_*.cc.
+# The run pipeline as a library, so end-to-end tests and benchmarks run what the CLI runs.
+add_library(dspslam_runner runner/run_sequence.cc)
+target_include_directories(dspslam_runner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dspslam_runner PUBLIC dspslam_system dspslam_io PRIVATE nlohmann_json::nlohmann_json)
+
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_executable(dspslam ${cli_sources})
-target_link_libraries(dspslam PRIVATE dspslam_sim dspslam_eval dspslam_io dspslam_camera dspslam_shape dspslam_core CLI11::CLI11)
+target_link_libraries(dspslam PRIVATE dspslam_runner dspslam_sim dspslam_eval dspslam_io dspslam_camera dspslam_shape dspslam_core CLI11::CLI11)
 
 # End-to-end test of `dspslam eval traj`: runs the built binary on tests/data. Its source sits in
 # tests/ so that the *.cc glob above does not put it into the binary.
@@ -15,4 +20,13 @@ if(DSPSLAM_BUILD_TESTS)
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     DISCOVERY_TIMEOUT 60
     PROPERTIES ENVIRONMENT "DSPSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
+  # End-to-end SLAM runs (simulated tiny preset; KITTI raw frames when ../shared/data exists).
+  add_executable(dspslam_run_test tests/run_test.cc)
+  target_link_libraries(dspslam_run_test PRIVATE dspslam_runner dspslam_sim dspslam_eval
+                        dspslam_testing GTest::gtest_main)
+  gtest_discover_tests(dspslam_run_test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "DSPSLAM_SHARED_DATA=${DSPSLAM_SHARED_DATA_DIR};DSPSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()

@@ -7,6 +7,9 @@ namespace dspslam::cli {
 /// `dspslam eval traj ...` (and later `eval objects`).
 void AddEvalCommands(CLI::App& app);
 
+/// `dspslam run --sequence DIR | --kitti-raw DIR | --kitti-odometry DIR --out DIR`: SLAM.
+void AddRunCommand(CLI::App& app);
+
 /// `dspslam sim --preset NAME [--seed N] --out DIR`: synthetic sequences with ground truth.
 void AddSimCommand(CLI::App& app);
 

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "dspslam 0.1.0");
   app.parse_complete_callback([&] { dspslam::core::SetupLogging(log_level); });
 
+  dspslam::cli::AddRunCommand(app);
   dspslam::cli::AddEvalCommands(app);
   dspslam::cli::AddSimCommand(app);
   dspslam::cli::AddShapeCommands(app);

@@ -1,1 +1,1 @@
-dspslam_module(eval DEPS io LIBS nlohmann_json::nlohmann_json)
+dspslam_module(eval DEPS io shape LIBS nlohmann_json::nlohmann_json)

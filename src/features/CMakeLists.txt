@@ -1,1 +1,2 @@
-dspslam_module(features DEPS camera)
+dspslam_module(features DEPS camera LIBS opencv_core opencv_imgproc opencv_features2d
+               TEST_LIBS opencv_imgcodecs)

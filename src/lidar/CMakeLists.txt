@@ -1,1 +1,1 @@
-dspslam_module(lidar DEPS camera)
+dspslam_module(lidar DEPS camera TEST_LIBS dspslam_io opencv_features2d opencv_imgcodecs)

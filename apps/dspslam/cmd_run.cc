@@ -1,0 +1,114 @@
+// `dspslam run`: SLAM on a recorded sequence (generic folder, KITTI raw, KITTI odometry), in
+// offline, realtime or synchronous mode; writes trajectory, keyframes, map points, stats.json.
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "core/error.h"
+#include "runner/run_sequence.h"
+
+namespace dspslam::cli {
+namespace {
+
+struct RunArgs {
+  std::string sequence, kitti_raw, kitti_odometry, settings, out, mode = "offline";
+  bool sync = false;
+  int max_frames = -1;
+  double speed = 1.0;
+  bool quiet = false;
+  std::string depth_strategy = "rectify";
+  int camera = -1;
+};
+
+void PrintProgress(int done, int total, double elapsed_s) {
+  const double fps = elapsed_s > 0 ? done / elapsed_s : 0.0;
+  std::fprintf(stderr, "\r[run] frame %d/%d  %.1f frames/s  %.1f s ", done, total, fps, elapsed_s);
+  if (done >= total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+
+void Run(const RunArgs& args) {
+  const int given = !args.sequence.empty() + !args.kitti_raw.empty() + !args.kitti_odometry.empty();
+  if (given != 1) {
+    core::ThrowInputError("dspslam run",
+                          "give exactly one of --sequence, --kitti-raw, --kitti-odometry");
+  }
+  if (args.out.empty()) core::ThrowInputError("--out", "required: the folder to write results to");
+  io::SequenceOptions so;
+  std::string root = args.sequence;
+  if (!args.kitti_raw.empty()) {
+    so.format = io::SequenceFormat::kKittiRaw;
+    root = args.kitti_raw;
+  } else if (!args.kitti_odometry.empty()) {
+    so.format = io::SequenceFormat::kKittiOdometry;
+    root = args.kitti_odometry;
+  }
+  so.kitti_camera = args.camera;
+  std::unique_ptr<io::Sequence> sequence = io::OpenSequence(root, so);
+  const io::Settings settings = runner::ResolveSettings(*sequence, args.settings);
+  if (!settings.lidar) {
+    spdlog::warn("{}: no LiDAR; metric depth for tracking comes from LiDAR, so expect "
+                 "initialisation to fail", root);
+  }
+
+  runner::RunOptions options;
+  auto mode = system::ParseRunMode(args.mode);
+  if (!mode) core::ThrowInputError("--mode " + args.mode, "expected offline or realtime");
+  options.system.mode = args.sync ? system::RunMode::kSync : *mode;
+  if (args.depth_strategy == "rectify") {
+    options.system.tracking.depth.strategy = lidar::DepthStrategy::kRectifyKeypoints;
+  } else if (args.depth_strategy == "distort") {
+    options.system.tracking.depth.strategy = lidar::DepthStrategy::kDistortPoints;
+  } else {
+    core::ThrowInputError("--depth-strategy " + args.depth_strategy, "expected rectify or distort");
+  }
+  options.max_frames = args.max_frames;
+  if (!(args.speed > 0)) core::ThrowInputError("--speed", "must be > 0");
+  options.realtime_speed = args.speed;
+  if (!args.quiet) options.progress = PrintProgress;
+  spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
+               sequence->info().num_frames(), sequence->info().num_scans(),
+               system::ToString(options.system.mode));
+  const runner::RunOutput out = runner::RunSequence(*sequence, settings, options);
+  runner::WriteRunOutputs(out, args.out);
+  const system::SystemStats& s = out.stats;
+  std::printf("tracked %d of %d frames (%d dropped, %d lost, %d not initialised), %d segment(s)\n",
+              s.frames_tracked, out.frames_total, s.frames_dropped, s.frames_lost,
+              s.frames_not_initialised, s.segments);
+  std::printf("keyframes %d (inserted %d), map points %d, %.1f frames/s\n", s.keyframes,
+              s.keyframes_inserted, s.map_points,
+              out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0);
+  std::printf("wrote %s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,stats.json}\n",
+              args.out.c_str());
+}
+
+}  // namespace
+
+void AddRunCommand(CLI::App& app) {
+  auto args = std::make_shared<RunArgs>();
+  CLI::App* cmd = app.add_subcommand("run", "Run SLAM on a sequence and write the results");
+  cmd->add_option("--sequence", args->sequence, "generic sequence folder (dspslam sim writes one)");
+  cmd->add_option("--kitti-raw", args->kitti_raw, "KITTI raw drive folder (image_0N, velodyne_points)");
+  cmd->add_option("--kitti-odometry", args->kitti_odometry, "KITTI odometry sequence folder");
+  cmd->add_option("--camera", args->camera, "KITTI camera index (default: raw 2, odometry 0)");
+  cmd->add_option("--settings", args->settings,
+                  "ORB-SLAM3 v1.0 settings file (replaces the sequence's calibration)");
+  cmd->add_option("--out", args->out, "output folder");
+  cmd->add_option("--mode", args->mode, "offline (every frame, as fast as possible) or realtime "
+                                        "(frames at the sensor rate, dropped when tracking is late)")
+      ->capture_default_str();
+  cmd->add_flag("--sync", args->sync, "run every stage inline in one thread (deterministic)");
+  cmd->add_option("--max-frames", args->max_frames, "stop after this many frames");
+  cmd->add_option("--speed", args->speed, "realtime playback speed factor")->capture_default_str();
+  cmd->add_option("--depth-strategy", args->depth_strategy,
+                  "LiDAR depth for keypoints: rectify (keypoints into a virtual pinhole, the "
+                  "paper's) or distort (LiDAR points through the lens model)")
+      ->capture_default_str();
+  cmd->add_flag("--quiet", args->quiet, "no progress line");
+  cmd->callback([args] { Run(*args); });
+}
+
+}  // namespace dspslam::cli

@@ -1,0 +1,210 @@
+#include "runner/run_sequence.h"
+
+#include <chrono>
+#include <cstdio>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/files.h"
+#include "core/timing.h"
+#include "io/trajectory_io.h"
+
+namespace dspslam::runner {
+
+io::Settings ResolveSettings(const io::Sequence& sequence,
+                             const std::filesystem::path& settings_file) {
+  if (settings_file.empty()) return sequence.info().settings;
+  io::Settings s = io::ReadSettings(settings_file);
+  const camera::CameraOptions& seq_cam = sequence.info().settings.camera;
+  if (s.camera.width != seq_cam.width || s.camera.height != seq_cam.height) {
+    core::ThrowInputError(settings_file.string() + ": Camera.width/height",
+                          std::to_string(s.camera.width) + "x" + std::to_string(s.camera.height) +
+                              " but the sequence's images are " + std::to_string(seq_cam.width) +
+                              "x" + std::to_string(seq_cam.height));
+  }
+  if (!s.lidar) s.lidar = sequence.info().settings.lidar;
+  return s;
+}
+
+RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
+                      const RunOptions& options) {
+  system::SystemOptions so = options.system;
+  so.tracking.orb = settings.orb;
+  so.mapping.scale_factor = settings.orb.scale_factor;
+  std::shared_ptr<const camera::CameraModel> camera = camera::MakeCamera(settings.camera);
+  system::System sys(camera, settings.lidar, so);
+
+  const int total = options.max_frames >= 0
+                        ? std::min(options.max_frames, sequence.info().num_frames())
+                        : sequence.info().num_frames();
+  RunOutput out;
+  out.mode = system::ToString(so.mode);
+  sequence.Rewind();
+  const int64_t lidar_offset_ns =
+      settings.lidar ? std::llround(settings.lidar->time_offset_s * 1e9) : 0;
+  const bool realtime = so.mode == system::RunMode::kRealtime;
+  const auto wall_start = std::chrono::steady_clock::now();
+  std::optional<int64_t> t_first;
+  // Realtime playback: each event is handed over at its sensor time (scaled by the speed).
+  auto wait_until = [&](int64_t t_ns) {
+    if (!realtime) return;
+    if (!t_first) t_first = t_ns;
+    const auto due = wall_start + std::chrono::nanoseconds(static_cast<int64_t>(
+                                      (t_ns - *t_first) / options.realtime_speed));
+    std::this_thread::sleep_until(due);
+  };
+  sys.Start();
+  int fed = 0;
+  // A frame is handed over only after the scans that may cover its time: a scan stamped up to
+  // half a sweep after the image can hold the points measured at the image time (a real sensor
+  // delivers a sweep at its end, too). Everything else goes in stream order.
+  const int64_t lookahead_ns =
+      settings.lidar ? std::llround(0.5e9 / settings.lidar->rate_hz) : 0;
+  std::optional<io::CameraFrame> pending;
+  auto hand_over_frame = [&] {
+    tracking::FrameInput input;
+    input.index = pending->index;
+    input.t_ns = pending->t_ns;
+    input.image = std::move(pending->image);
+    pending.reset();
+    sys.AddFrame(std::move(input));
+    ++fed;
+    if (options.progress && fed % 10 == 0) {
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start)
+                           .count();
+      options.progress(sys.frames_done(), total, s);
+    }
+  };
+  while (fed < total) {
+    std::optional<io::SensorEvent> event = sequence.Next();
+    if (!event) break;
+    if (auto* scan = std::get_if<lidar::LidarScan>(&*event)) {
+      const int64_t t_scan = scan->t_ns + lidar_offset_ns;
+      if (pending && t_scan > pending->t_ns + lookahead_ns) hand_over_frame();
+      wait_until(t_scan);
+      sys.AddScan(std::move(*scan));
+      continue;
+    }
+    if (pending) hand_over_frame();
+    if (fed >= total) break;
+    pending = std::move(std::get<io::CameraFrame>(*event));
+    wait_until(pending->t_ns);
+  }
+  if (pending && fed < total) hand_over_frame();
+  sys.Stop();
+  out.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  if (options.progress) options.progress(sys.frames_done(), total, out.wall_s);
+  out.frames_total = fed;
+  out.frames = sys.Frames();
+  out.stats = sys.Stats();
+  out.mapping = sys.MappingTimes();
+  out.keyframes = sys.map().Keyframes();
+  out.points = sys.map().Points();
+  return out;
+}
+
+io::Trajectory TrackedTrajectory(const RunOutput& out) {
+  io::Trajectory t;
+  for (const system::FrameRecord& f : out.frames) {
+    if (f.has_pose()) t.push_back({f.track.t_ns, f.T_world_cam});
+  }
+  return t;
+}
+
+namespace {
+
+nlohmann::ordered_json SummaryJson(const std::vector<double>& values) {
+  const core::Summary s = core::Summarize(values);
+  return {{"count", s.count}, {"mean", s.mean}, {"std", s.stddev}, {"median", s.median},
+          {"p95", s.p95},     {"max", s.max}};
+}
+
+nlohmann::ordered_json StatsJson(const RunOutput& out) {
+  using nlohmann::ordered_json;
+  std::vector<double> orb, depth, motion, local, kf, total;
+  int lost = 0, new_segments = 0;
+  for (const system::FrameRecord& f : out.frames) {
+    const tracking::StageTimes& t = f.track.times;
+    orb.push_back(t.orb_ms);
+    depth.push_back(t.depth_ms);
+    motion.push_back(t.motion_ms);
+    local.push_back(t.local_map_ms);
+    kf.push_back(t.keyframe_ms);
+    total.push_back(t.total_ms);
+    if (f.track.state == tracking::TrackingState::kLost) ++lost;
+    if (f.track.state == tracking::TrackingState::kNewSegment) ++new_segments;
+  }
+  std::vector<double> m_cull, m_tri, m_ba, m_kcull, m_total;
+  for (const mapping::MappingTimes& m : out.mapping) {
+    m_cull.push_back(m.cull_points_ms);
+    m_tri.push_back(m.triangulate_ms);
+    m_ba.push_back(m.ba_ms);
+    m_kcull.push_back(m.cull_keyframes_ms);
+    m_total.push_back(m.total_ms);
+  }
+  const system::SystemStats& s = out.stats;
+  ordered_json j;
+  j["mode"] = out.mode;
+  j["frames"] = {{"fed", out.frames_total},
+                 {"dropped", s.frames_dropped},
+                 {"tracked", s.frames_tracked},
+                 {"lost", s.frames_lost},
+                 {"not_initialised", s.frames_not_initialised},
+                 {"new_segments", new_segments}};
+  j["segments"] = s.segments;
+  j["keyframes"] = {{"inserted", s.keyframes_inserted}, {"kept", s.keyframes}};
+  j["map_points"] = s.map_points;
+  j["wall_s"] = out.wall_s;
+  j["fps"] = out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0;
+  j["tracking_ms"] = {{"orb", SummaryJson(orb)},         {"depth", SummaryJson(depth)},
+                      {"motion_model", SummaryJson(motion)}, {"local_map", SummaryJson(local)},
+                      {"keyframe", SummaryJson(kf)},     {"total", SummaryJson(total)}};
+  j["mapping_ms"] = {{"cull_points", SummaryJson(m_cull)},
+                     {"triangulate", SummaryJson(m_tri)},
+                     {"local_ba", SummaryJson(m_ba)},
+                     {"cull_keyframes", SummaryJson(m_kcull)},
+                     {"total", SummaryJson(m_total)}};
+  ordered_json per_frame = ordered_json::array();
+  for (const system::FrameRecord& f : out.frames) {
+    per_frame.push_back({{"index", f.track.frame_index},
+                         {"state", tracking::ToString(f.track.state)},
+                         {"segment", f.track.segment},
+                         {"features", f.track.num_features},
+                         {"depth", f.track.num_depth},
+                         {"inliers", f.track.num_inliers},
+                         {"keyframe", f.track.new_keyframe != map::kNoId},
+                         {"ms", f.track.times.total_ms}});
+  }
+  j["per_frame"] = std::move(per_frame);
+  return j;
+}
+
+}  // namespace
+
+void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir) {
+  std::filesystem::create_directories(dir);
+  const io::Trajectory trajectory = TrackedTrajectory(out);
+  io::WriteTrajectoryTum(trajectory, dir / "trajectory.tum");
+  io::WriteTrajectoryKitti(trajectory, dir / "trajectory.kitti");
+  io::Trajectory keyframes;
+  for (const map::Keyframe& kf : out.keyframes) keyframes.push_back({kf.t_ns, kf.T_world_cam});
+  io::WriteTrajectoryTum(keyframes, dir / "keyframes.tum");
+  core::WriteFileAtomically(dir / "map_points.ply", [&](std::ostream& os) {
+    os << "ply\nformat ascii 1.0\ncomment DSP-SLAM++ sparse map, world frame, metres\n"
+       << "element vertex " << out.points.size() << "\nproperty float x\nproperty float y\n"
+       << "property float z\nproperty int observations\nend_header\n";
+    char line[96];
+    for (const map::MapPoint& p : out.points) {
+      std::snprintf(line, sizeof(line), "%.4f %.4f %.4f %d\n", p.p_world.x(), p.p_world.y(),
+                    p.p_world.z(), static_cast<int>(p.observations.size()));
+      os << line;
+    }
+  });
+  core::WriteFileAtomically(dir / "stats.json",
+                            [&](std::ostream& os) { os << StatsJson(out).dump(2) << "\n"; });
+}
+
+}  // namespace dspslam::runner

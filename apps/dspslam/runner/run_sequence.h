@@ -1,0 +1,51 @@
+#pragma once
+// Feeds a recorded sequence into the System (offline, realtime playback or sync) and writes what
+// `dspslam run` writes: trajectory (TUM and KITTI), keyframes, map points (PLY), stats.json.
+// A library of the app so the end-to-end tests and benchmarks run exactly what the CLI runs.
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <vector>
+
+#include "io/sequence.h"
+#include "map/map_types.h"
+#include "system/system.h"
+
+namespace dspslam::runner {
+
+struct RunOptions {
+  system::SystemOptions system;  ///< mode, tracking, mapping
+  int max_frames = -1;           ///< stop after this many camera frames (-1: all)
+  double realtime_speed = 1.0;   ///< realtime mode: playback speed (2: twice the sensor rate)
+  /// Called about every 10 frames and at the end with (frames done, frames total).
+  std::function<void(int, int, double)> progress;
+};
+
+struct RunOutput {
+  std::vector<system::FrameRecord> frames;
+  system::SystemStats stats;
+  std::vector<mapping::MappingTimes> mapping;
+  std::vector<map::Keyframe> keyframes;
+  std::vector<map::MapPoint> points;
+  double wall_s = 0;        ///< from the first event to the end of Stop()
+  int frames_total = 0;     ///< camera frames fed (including dropped ones)
+  std::string mode;
+};
+
+/// Settings of the run: the sequence's own calibration unless `settings_file` is given, which
+/// replaces camera, ORB and LiDAR sections (throws core::InputError on a bad file).
+io::Settings ResolveSettings(const io::Sequence& sequence,
+                             const std::filesystem::path& settings_file);
+
+/// Plays the whole sequence (from its start) through a new System.
+RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
+                      const RunOptions& options);
+
+/// The trajectory of the tracked frames (T_world_cam), in frame order.
+io::Trajectory TrackedTrajectory(const RunOutput& out);
+
+/// Writes trajectory.tum, trajectory.kitti (tracked frames), keyframes.tum, map_points.ply and
+/// stats.json into `dir` (created). Each file is written atomically.
+void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir);
+
+}  // namespace dspslam::runner

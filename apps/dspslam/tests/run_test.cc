@@ -1,0 +1,156 @@
+// End-to-end tests of the SLAM backbone through the same pipeline `dspslam run` uses: a
+// simulated sequence (ground truth known) in sync, offline and realtime mode, and the real
+// KITTI raw frames against an independent LiDAR-only estimate.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+#include "eval/lidar_odometry.h"
+#include "eval/trajectory_report.h"
+#include "io/trajectory_io.h"
+#include "runner/run_sequence.h"
+#include "sim/presets.h"
+#include "sim/simulator.h"
+#include "testing/test_support.h"
+
+namespace dspslam {
+namespace {
+
+// One tiny simulated sequence shared by the tests of this file (generation takes seconds).
+const std::filesystem::path& TinySequence() {
+  static testing::TempDir dir;
+  static const std::filesystem::path path = [] {
+    sim::SimOptions o = sim::MakePreset("tiny", 7);
+    o.threads = 2;
+    const std::filesystem::path out = dir.path() / "tiny";
+    sim::Simulator(o).Run(out);
+    return out;
+  }();
+  return path;
+}
+
+runner::RunOutput RunTiny(system::RunMode mode) {
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+  runner::RunOptions options;
+  options.system.mode = mode;
+  options.realtime_speed = 1.0;
+  return runner::RunSequence(*seq, seq->info().settings, options);
+}
+
+eval::TrajectoryReport Evaluate(const runner::RunOutput& out) {
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+  return eval::EvaluateTrajectory(*seq->info().groundtruth, runner::TrackedTrajectory(out));
+}
+
+// RMSE of the rotation error after aligning the first poses: the tiny route is straight, so an
+// alignment from positions alone leaves the roll about the path free.
+double RotationRmseDeg(const runner::RunOutput& out) {
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+  const io::Trajectory& gt = *seq->info().groundtruth;
+  const io::Trajectory est = runner::TrackedTrajectory(out);
+  std::map<int64_t, geometry::SE3> gt_at;
+  for (const io::StampedPose& p : gt) gt_at[p.t_ns] = p.T_world_body;
+  const geometry::SE3 T_gt_est = gt_at.at(est.front().t_ns) * est.front().T_world_body.Inverse();
+  double sum_sq = 0;
+  for (const io::StampedPose& p : est) {
+    const geometry::Mat3 R = gt_at.at(p.t_ns).rotation().transpose() *
+                             (T_gt_est * p.T_world_body).rotation();
+    sum_sq += std::pow(geometry::RotationAngle(R) * 180 / M_PI, 2);
+  }
+  return std::sqrt(sum_sq / est.size());
+}
+
+void ExpectAccurate(const runner::RunOutput& out, const char* what) {
+  // Frames before the first LiDAR scan (the sensors start 31 ms apart) cannot initialise.
+  EXPECT_LE(out.stats.frames_not_initialised, 2) << what;
+  EXPECT_EQ(out.stats.frames_tracked + out.stats.frames_not_initialised, out.frames_total) << what;
+  EXPECT_EQ(out.stats.frames_lost, 0) << what;
+  EXPECT_EQ(out.stats.segments, 1) << what;
+  const eval::TrajectoryReport r = Evaluate(out);
+  const double rot = RotationRmseDeg(out);
+  std::printf("%s: %zu poses, path %.2f m, ATE %.4f m (%.3f %%), rotation RMSE %.3f deg\n",
+              what, r.associated, r.gt_length_m, r.ate.translation_m.rmse,
+              100 * r.ate.translation_m.rmse / r.gt_length_m, rot);
+  // The bar for the demo presets: ATE ≤ 0.5 % of the path, rotation ≤ 0.5°. The tiny
+  // preset's 416×128 images (f = 150 px) are far coarser, so it gets twice the ATE margin.
+  EXPECT_LE(r.ate.translation_m.rmse, 0.01 * r.gt_length_m) << what;
+  EXPECT_LE(rot, 0.5) << what;
+}
+
+TEST(RunSequence, SyncModeIsAccurateAndDeterministic) {
+  const runner::RunOutput a = RunTiny(system::RunMode::kSync);
+  ExpectAccurate(a, "sync");
+  const runner::RunOutput b = RunTiny(system::RunMode::kSync);
+  const io::Trajectory ta = runner::TrackedTrajectory(a), tb = runner::TrackedTrajectory(b);
+  ASSERT_EQ(ta.size(), tb.size());
+  for (size_t i = 0; i < ta.size(); ++i) {
+    EXPECT_EQ(ta[i].T_world_body.Matrix(), tb[i].T_world_body.Matrix()) << "frame " << i;
+  }
+  EXPECT_EQ(a.stats.map_points, b.stats.map_points);
+}
+
+TEST(RunSequence, OfflineModeIsAccurate) { ExpectAccurate(RunTiny(system::RunMode::kOffline), "offline"); }
+
+TEST(RunSequence, RealtimeModeIsAccurate) {
+  const runner::RunOutput out = RunTiny(system::RunMode::kRealtime);
+  EXPECT_EQ(out.stats.frames_dropped + out.stats.frames_tracked + out.stats.frames_not_initialised,
+            out.frames_total);
+  EXPECT_EQ(out.stats.frames_lost, 0);
+  const eval::TrajectoryReport r = Evaluate(out);
+  EXPECT_LE(r.ate.translation_m.rmse, 0.01 * r.gt_length_m);
+}
+
+TEST(RunSequence, WritesOutputs) {
+  const runner::RunOutput out = RunTiny(system::RunMode::kSync);
+  testing::TempDir dir;
+  runner::WriteRunOutputs(out, dir.path() / "out");
+  for (const char* f : {"trajectory.tum", "trajectory.kitti", "keyframes.tum", "map_points.ply",
+                        "stats.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir.path() / "out" / f)) << f;
+  }
+  EXPECT_EQ(io::ReadTrajectoryTum(dir.path() / "out" / "trajectory.tum").size(),
+            static_cast<size_t>(out.stats.frames_tracked));
+}
+
+// The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~5 m forward.
+TEST(RunSequence, KittiRawMatchesLidarOdometry) {
+  DSPSLAM_SHARED_DATA_OR_SKIP(root, "kitti_raw_0052_78");
+  std::unique_ptr<io::Sequence> seq = io::OpenKittiRaw(root);
+  runner::RunOptions options;
+  options.system.mode = system::RunMode::kSync;
+  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
+  EXPECT_EQ(out.stats.frames_tracked, 78);
+  EXPECT_EQ(out.stats.segments, 1);
+
+  // Independent LiDAR-only estimate of the same motion, in the camera frame.
+  std::vector<std::vector<Eigen::Vector3d>> scans;
+  for (int i = 0; i < seq->info().num_scans(); ++i) {
+    std::vector<Eigen::Vector3d> pts;
+    for (const lidar::LidarPoint& p : seq->ReadScan(i).points) pts.emplace_back(p.x, p.y, p.z);
+    scans.push_back(std::move(pts));
+  }
+  const std::vector<geometry::SE3> T_l0_lk = eval::LidarOdometry(scans, {});
+  const geometry::SE3 T_cam_lidar = seq->info().settings.lidar->T_cam_lidar;
+  std::vector<geometry::SE3> lidar_cam, slam_cam;
+  for (const geometry::SE3& T : T_l0_lk) lidar_cam.push_back(T_cam_lidar * T * T_cam_lidar.Inverse());
+  const io::Trajectory traj = runner::TrackedTrajectory(out);
+  ASSERT_EQ(traj.size(), lidar_cam.size());
+  const geometry::SE3 T_c0_world = traj.front().T_world_body.Inverse();
+  for (const io::StampedPose& p : traj) slam_cam.push_back(T_c0_world * p.T_world_body);
+  const double slam_length = eval::PathLength(slam_cam), lidar_length = eval::PathLength(lidar_cam);
+  const double end_error =
+      (slam_cam.back().translation() - lidar_cam.back().translation()).norm();
+  std::printf("KITTI raw: SLAM path %.3f m, LiDAR ICP path %.3f m, end point difference %.3f m\n",
+              slam_length, lidar_length, end_error);
+  std::printf("  SLAM end (%.3f %.3f %.3f), ICP end (%.3f %.3f %.3f) [camera frame of frame 0]\n",
+              slam_cam.back().translation().x(), slam_cam.back().translation().y(),
+              slam_cam.back().translation().z(), lidar_cam.back().translation().x(),
+              lidar_cam.back().translation().y(), lidar_cam.back().translation().z());
+  EXPECT_NEAR(slam_length, lidar_length, 0.1 * lidar_length);
+  EXPECT_LT(end_error, 0.3);
+}
+
+}  // namespace
+}  // namespace dspslam

@@ -1,0 +1,1 @@
+dspslam_module(map DEPS features geometry)

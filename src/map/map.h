@@ -1,0 +1,151 @@
+#pragma once
+// The sparse map: keyframes and map points by value, keyed by id, behind one owner API that
+// takes its own lock (DESIGN §4: no mutex per field). Readers get copies or light views, so no
+// caller holds a reference into the containers while another thread edits them.
+#include <map>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <vector>
+
+#include "map/map_types.h"
+
+namespace dspslam::map {
+
+struct MapOptions {
+  double scale_factor = 1.2;  ///< ORB pyramid scale (for a point's distance range)
+  int num_levels = 8;         ///< ORB pyramid levels
+
+  void Check() const;
+};
+
+/// What tracking needs of a map point: where it is and how it looks.
+struct PointView {
+  PointId id = kNoId;
+  geometry::Vec3 p_world;
+  cv::Mat descriptor;  ///< never written in place (replaced), so sharing the buffer is safe
+  geometry::Vec3 normal;
+  double min_distance = 0, max_distance = 0;
+};
+
+/// A new point created together with a keyframe, from a keypoint with LiDAR depth.
+struct NewPoint {
+  int keypoint = 0;
+  geometry::Vec3 p_world;
+};
+
+/// One measurement of a window for bundle adjustment.
+struct WindowObservation {
+  KeyframeId keyframe = kNoId;
+  PointId point = kNoId;
+  int keypoint = 0;
+  geometry::Vec2 uv;
+  int octave = 0;
+  double depth = 0, depth_sigma = 0;
+};
+
+/// The local window of a keyframe (LocalMapper's BA): free keyframes (the keyframe and its
+/// covisible ones), the points they see, fixed keyframes (others that see those points).
+struct Window {
+  std::map<KeyframeId, geometry::SE3> free_keyframes;   ///< T_world_cam
+  std::map<KeyframeId, geometry::SE3> fixed_keyframes;  ///< T_world_cam
+  std::map<PointId, geometry::Vec3> points;
+  std::vector<WindowObservation> observations;
+};
+
+class Map {
+ public:
+  explicit Map(const MapOptions& options = {});
+
+  // ---- keyframes and points ----------------------------------------------------------------
+  /// Inserts a keyframe (kf.id is assigned; kf.points may reference existing points, which gain
+  /// the observation; references to points that no longer exist are cleared) and creates
+  /// `new_points` observed by it. Returns the id.
+  KeyframeId InsertKeyframe(Keyframe kf, const std::vector<NewPoint>& new_points);
+  /// Creates a point observed by keypoints of several keyframes (triangulation); the first
+  /// observation is the reference. Observations whose keypoint is already taken are skipped;
+  /// returns kNoId when fewer than two remain.
+  PointId AddPoint(const geometry::Vec3& p_world,
+                   const std::vector<std::pair<KeyframeId, int>>& observations);
+  void AddObservation(PointId point, KeyframeId kf, int keypoint);
+  void EraseObservation(PointId point, KeyframeId kf);
+  void ErasePoint(PointId point);
+  /// Removes a keyframe; its pose is kept relative to `parent` so frame poses stored relative
+  /// to it still resolve (ResolvePose). Points left without observations are erased.
+  void EraseKeyframe(KeyframeId kf, KeyframeId parent);
+
+  /// Removes every keyframe and point of a segment (no pose stubs are kept).
+  void EraseSegment(int segment);
+
+  std::optional<Keyframe> GetKeyframe(KeyframeId id) const;
+  std::optional<MapPoint> GetPoint(PointId id) const;
+  /// Views of the given points (nullopt for erased ones), same order.
+  std::vector<std::optional<PointView>> GetPointViews(const std::vector<PointId>& ids) const;
+  /// Point ids per keypoint of a keyframe (empty when it does not exist).
+  std::vector<PointId> KeyframePoints(KeyframeId id) const;
+  /// Points of a keyframe seen by at least `min_observations` keyframes.
+  int TrackedPoints(KeyframeId id, int min_observations) const;
+  /// Pose of a keyframe, or of an erased one through its parent chain; nullopt if unknown.
+  std::optional<geometry::SE3> ResolvePose(KeyframeId id) const;
+
+  // ---- covisibility ------------------------------------------------------------------------
+  /// Keyframes sharing at least `min_shared` points with `kf`, most shared first (ties by id).
+  std::vector<std::pair<KeyframeId, int>> Covisible(KeyframeId kf, int max_count,
+                                                    int min_shared = 1) const;
+  /// Keyframes that observe any of `points`, with how many of them, most first.
+  std::vector<std::pair<KeyframeId, int>> KeyframesObserving(
+      const std::vector<PointId>& points) const;
+  /// Points of the given keyframes (each once, ascending id), as views.
+  std::vector<PointView> PointsOf(const std::vector<KeyframeId>& kfs) const;
+
+  /// Fraction of a keyframe's points that at least `min_observers` other keyframes see at the
+  /// same or a finer scale (level ≤ own + 1): keyframe culling's redundancy (REFERENCE §4).
+  double RedundantFraction(KeyframeId id, int min_observers) const;
+  /// The first keyframe of its segment (anchors the segment; never culled).
+  bool IsSegmentRoot(KeyframeId id) const;
+
+  // ---- statistics used by tracking and culling ---------------------------------------------
+  void IncreaseVisible(const std::vector<PointId>& points);
+  void IncreaseFound(const std::vector<PointId>& points);
+
+  // ---- bundle adjustment -------------------------------------------------------------------
+  /// The window of `kf`: it and up to `max_free - 1` covisible keyframes of its segment are
+  /// free, the keyframes seeing their points (up to `max_fixed`) fixed.
+  Window GetWindow(KeyframeId kf, int max_free, int max_fixed) const;
+  /// Writes optimised poses and positions back (entities erased meanwhile are skipped) and
+  /// removes the given outlier observations.
+  void ApplyWindow(const std::map<KeyframeId, geometry::SE3>& T_world_cam,
+                   const std::map<PointId, geometry::Vec3>& p_world,
+                   const std::vector<std::pair<PointId, KeyframeId>>& outliers);
+
+  // ---- whole map ---------------------------------------------------------------------------
+  std::vector<KeyframeId> KeyframeIds() const;
+  std::vector<Keyframe> Keyframes() const;  ///< copies, ascending id
+  std::vector<MapPoint> Points() const;     ///< copies, ascending id
+  int num_keyframes() const;
+  int num_points() const;
+  /// Keyframes inserted so far (including erased ones): the age clock for point culling.
+  int keyframes_inserted() const;
+
+ private:
+  struct ErasedKeyframe {
+    KeyframeId parent;
+    geometry::SE3 T_parent_kf;
+  };
+  void AddObservationLocked(MapPoint& point, Keyframe& kf, int keypoint);
+  void ErasePointLocked(PointId id);
+  void UpdatePointLocked(MapPoint& point);  // descriptor, normal, distance range
+  std::vector<std::pair<KeyframeId, int>> CovisibleLocked(KeyframeId kf, int max_count,
+                                                          int min_shared) const;
+
+  MapOptions options_;
+  mutable std::mutex mutex_;
+  std::map<KeyframeId, Keyframe> keyframes_;
+  std::map<PointId, MapPoint> points_;
+  std::map<KeyframeId, ErasedKeyframe> erased_;
+  std::map<int, KeyframeId> segment_roots_;
+  KeyframeId next_keyframe_ = 1;
+  PointId next_point_ = 1;
+};
+
+}  // namespace dspslam::map

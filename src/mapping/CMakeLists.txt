@@ -1,0 +1,1 @@
+dspslam_module(mapping DEPS map optim)

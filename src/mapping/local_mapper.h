@@ -1,0 +1,84 @@
+#pragma once
+// The LocalMapper (DESIGN §2): for every keyframe the tracker inserts, culls recent points,
+// triangulates new points for keypoints without LiDAR depth, runs local BA (Ceres,
+// SPARSE_SCHUR) and culls redundant keyframes. Owns its thread (Start/Stop); ProcessKeyframe()
+// runs the same work inline for the synchronous mode.
+#include <atomic>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "camera/camera_model.h"
+#include "core/bounded_queue.h"
+#include "map/map.h"
+#include "optim/bundle_adjustment.h"
+
+namespace dspslam::mapping {
+
+struct MappingOptions {
+  optim::BaOptions ba;                ///< local BA iterations and χ² thresholds
+  bool local_ba = true;               ///< run local BA per keyframe
+  int ba_free_keyframes = 10;         ///< keyframes optimised (the new one and covisible ones)
+  int ba_fixed_keyframes = 20;        ///< keyframes that see the window's points, held fixed
+  int triangulation_neighbours = 5;   ///< covisible keyframes searched for new points
+  double min_parallax_deg = 1.0;      ///< triangulated rays must differ by at least this
+  double cull_found_ratio = 0.25;     ///< recent points found in fewer of their views: erased
+  int cull_min_observations = 2;      ///< recent points seen by fewer keyframes after 2: erased
+  double keyframe_redundancy = 0.9;   ///< a keyframe whose points are this much seen by ...
+  int keyframe_redundant_observers = 3;  ///< ... this many other keyframes is culled
+  double scale_factor = 1.2;          ///< ORB pyramid scale (pixel σ per level)
+  int queue_capacity = 16;            ///< keyframes waiting for the mapper
+
+  void Check() const;
+};
+
+/// Per-keyframe timings (milliseconds) for stats.json.
+struct MappingTimes {
+  int frame_index = 0;
+  double cull_points_ms = 0, triangulate_ms = 0, ba_ms = 0, cull_keyframes_ms = 0, total_ms = 0;
+  int new_points = 0, culled_points = 0, culled_keyframes = 0, ba_outliers = 0;
+};
+
+class LocalMapper {
+ public:
+  /// `map` must outlive the mapper.
+  LocalMapper(std::shared_ptr<const camera::CameraModel> camera, const MappingOptions& options,
+              map::Map* map);
+  ~LocalMapper();
+  LocalMapper(const LocalMapper&) = delete;
+  LocalMapper& operator=(const LocalMapper&) = delete;
+
+  void Start();
+  /// Processes what is queued, then joins the thread.
+  void Stop();
+  /// Queues a keyframe (blocks while the queue is full). False after Stop().
+  bool Push(map::KeyframeId kf);
+  /// Whether the mapper has nothing queued or running (for the tracker's keyframe decision).
+  bool idle() const { return busy_.load() == 0; }
+
+  /// The whole per-keyframe work, in the calling thread (synchronous mode, and the thread body).
+  void ProcessKeyframe(map::KeyframeId kf);
+
+  std::vector<MappingTimes> times() const;
+
+ private:
+  void Run();
+  int CullRecentPoints(map::KeyframeId kf);
+  int Triangulate(map::KeyframeId kf);
+  int LocalBundleAdjustment(map::KeyframeId kf);
+  int CullKeyframes(map::KeyframeId kf);
+
+  std::shared_ptr<const camera::CameraModel> camera_;
+  MappingOptions options_;
+  map::Map* map_;
+  core::BoundedQueue<map::KeyframeId> queue_;
+  std::atomic<int> busy_{0};
+  std::thread thread_;
+  std::deque<map::PointId> recent_;  // points created lately, checked by CullRecentPoints
+  mutable std::mutex times_mutex_;
+  std::vector<MappingTimes> times_;
+};
+
+}  // namespace dspslam::mapping

@@ -1,0 +1,1 @@
+dspslam_module(optim DEPS camera LIBS Ceres::ceres)

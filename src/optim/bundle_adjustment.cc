@@ -1,0 +1,209 @@
+#include "optim/bundle_adjustment.h"
+
+#include <ceres/loss_function.h>
+#include <ceres/ordered_groups.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <array>
+#include <cmath>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include "optim/reprojection_cost.h"
+#include "optim/se3_manifold.h"
+
+namespace dspslam::optim {
+
+namespace {
+void Require(bool ok, const char* field, const char* what) {
+  if (!ok) throw std::invalid_argument(std::string("BaOptions.") + field + " " + what);
+}
+
+void CheckProblem(const BaProblem& p) {
+  const int num_keyframes = static_cast<int>(p.keyframes.size());
+  const int num_points = static_cast<int>(p.points.size());
+  for (size_t i = 0; i < p.observations.size(); ++i) {
+    const BaObservation& o = p.observations[i];
+    const std::string where = "BaProblem.observations[" + std::to_string(i) + "].";
+    if (o.keyframe < 0 || o.keyframe >= num_keyframes) {
+      throw std::invalid_argument(where + "keyframe " + std::to_string(o.keyframe) +
+                                  " out of range [0, " + std::to_string(num_keyframes) + ")");
+    }
+    if (o.point < 0 || o.point >= num_points) {
+      throw std::invalid_argument(where + "point " + std::to_string(o.point) +
+                                  " out of range [0, " + std::to_string(num_points) + ")");
+    }
+    if (!(o.sigma_px > 0)) throw std::invalid_argument(where + "sigma_px must be > 0");
+    if (o.depth > 0 && !(o.sigma_depth > 0)) {
+      throw std::invalid_argument(where + "sigma_depth must be > 0 when depth is given");
+    }
+  }
+}
+}  // namespace
+
+void BaOptions::Check() const {
+  Require(iterations >= 1, "iterations", "must be >= 1");
+  Require(refine_iterations >= 0, "refine_iterations", "must be >= 0");
+  Require(chi2_2d > 0 && std::isfinite(chi2_2d), "chi2_2d", "must be finite and > 0");
+  Require(chi2_3d > 0 && std::isfinite(chi2_3d), "chi2_3d", "must be finite and > 0");
+  Require(num_threads >= 1, "num_threads", "must be >= 1");
+}
+
+BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
+                               const BaOptions& options) {
+  options.Check();
+  if (problem == nullptr) throw std::invalid_argument("SolveBundleAdjustment: problem is null");
+  CheckProblem(*problem);
+  BaProblem& ba = *problem;
+  const size_t num_obs = ba.observations.size();
+
+  // Parameter blocks: sized once, never reallocated (Ceres keeps pointers into them).
+  std::vector<std::array<double, kPoseSize>> poses(ba.keyframes.size());
+  for (size_t k = 0; k < ba.keyframes.size(); ++k) {
+    PoseToParameters(ba.keyframes[k].T_cam_world, poses[k].data());
+  }
+  std::vector<geometry::Vec3> points(ba.points.size());
+  for (size_t j = 0; j < ba.points.size(); ++j) points[j] = ba.points[j].p_world;
+
+  std::vector<ReprojectionMeasurement> measurements(num_obs);
+  for (size_t i = 0; i < num_obs; ++i) {
+    const BaObservation& o = ba.observations[i];
+    measurements[i] = {o.uv, o.sigma_px, o.depth, o.sigma_depth};
+  }
+
+  // χ² of observation i at the current parameters, nullopt when it does not project.
+  auto chi2_of = [&](size_t i) -> std::optional<double> {
+    const BaObservation& o = ba.observations[i];
+    double r[3];
+    if (!EvaluateReprojection(camera, measurements[i], poses[o.keyframe].data(),
+                              points[o.point].data(), r, nullptr, nullptr)) {
+      return std::nullopt;
+    }
+    return r[0] * r[0] + r[1] * r[1] + (measurements[i].has_depth() ? r[2] * r[2] : 0.0);
+  };
+  auto threshold_of = [&](size_t i) {
+    return measurements[i].has_depth() ? options.chi2_3d : options.chi2_2d;
+  };
+
+  // Costs are shared by both passes (two Ceres problems), so they, the losses and the manifold
+  // are owned here and the problems own nothing.
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs(num_obs);
+  std::vector<uint8_t> use(num_obs, 0);
+  for (size_t i = 0; i < num_obs; ++i) {
+    // One that does not project at the start would make Ceres' first evaluation fail.
+    if (!chi2_of(i)) continue;
+    use[i] = 1;
+    costs[i] = MakeReprojectionCost(&camera, measurements[i]);
+  }
+  ceres::HuberLoss huber_2d(std::sqrt(options.chi2_2d));
+  ceres::HuberLoss huber_3d(std::sqrt(options.chi2_3d));
+  Se3LeftManifold manifold;
+
+  bool any_fixed_keyframe = false;
+  for (const BaKeyframe& kf : ba.keyframes) any_fixed_keyframe = any_fixed_keyframe || kf.fixed;
+  // Gauge: without a fixed keyframe the window could move as a whole (and, without depth, scale).
+  // Fixing keyframes[0] removes the rigid part; LM's damping copes with a free monocular scale.
+  const bool gauge_fixed = !any_fixed_keyframe && options.gauge_fix_first;
+
+  ceres::Solver::Options solver_options;
+  solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
+  solver_options.num_threads = options.num_threads;
+  solver_options.logging_type = ceres::SILENT;
+  solver_options.minimizer_progress_to_stdout = false;
+
+  // Builds a problem over the observations with use[i] set and solves it.
+  auto solve = [&](bool robust, int iterations, ceres::Solver::Summary* summary) {
+    ceres::Problem::Options problem_options;
+    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem p(problem_options);
+    for (size_t i = 0; i < num_obs; ++i) {
+      if (use[i] == 0) continue;
+      const BaObservation& o = ba.observations[i];
+      double* pose = poses[o.keyframe].data();
+      if (!p.HasParameterBlock(pose)) p.AddParameterBlock(pose, kPoseSize, &manifold);
+      ceres::LossFunction* loss = nullptr;
+      if (robust) loss = measurements[i].has_depth() ? &huber_3d : &huber_2d;
+      p.AddResidualBlock(costs[i].get(), loss, pose, points[o.point].data());
+    }
+    if (p.NumResidualBlocks() == 0) return false;
+
+    // Schur elimination order: points first (group 0), then the poses.
+    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+    for (size_t k = 0; k < poses.size(); ++k) {
+      double* pose = poses[k].data();
+      if (!p.HasParameterBlock(pose)) continue;
+      if (ba.keyframes[k].fixed || (gauge_fixed && k == 0)) p.SetParameterBlockConstant(pose);
+      ordering->AddElementToGroup(pose, 1);
+    }
+    for (size_t j = 0; j < points.size(); ++j) {
+      double* point = points[j].data();
+      if (!p.HasParameterBlock(point)) continue;
+      if (ba.points[j].fixed) p.SetParameterBlockConstant(point);
+      ordering->AddElementToGroup(point, 0);
+    }
+    ceres::Solver::Options o = solver_options;
+    o.max_num_iterations = iterations;
+    o.linear_solver_ordering = ordering;
+    ceres::Solve(o, &p, summary);
+    return true;
+  };
+
+  BaResult result;
+  ceres::Solver::Summary first, second;
+  bool usable = true;
+  bool converged = false;
+  if (solve(/*robust=*/true, options.iterations, &first)) {
+    result.initial_cost = first.initial_cost;
+    result.final_cost = first.final_cost;
+    usable = first.IsSolutionUsable();
+    converged = first.termination_type == ceres::CONVERGENCE;
+  }
+  if (usable && options.refine_iterations > 0) {
+    // Second pass without the outliers and without the robust loss (as ORB-SLAM2's local BA).
+    for (size_t i = 0; i < num_obs; ++i) {
+      if (use[i] == 0) continue;
+      const std::optional<double> chi2 = chi2_of(i);
+      use[i] = chi2 && *chi2 <= threshold_of(i) ? 1 : 0;
+    }
+    if (solve(/*robust=*/false, options.refine_iterations, &second)) {
+      usable = second.IsSolutionUsable();
+      converged = second.termination_type == ceres::CONVERGENCE;
+    }
+  }
+  result.converged = usable && converged;
+
+  if (!usable) {
+    // Ceres gave nothing trustworthy: report and classify at the values the caller passed in.
+    for (size_t k = 0; k < poses.size(); ++k) {
+      PoseToParameters(ba.keyframes[k].T_cam_world, poses[k].data());
+    }
+    for (size_t j = 0; j < points.size(); ++j) points[j] = ba.points[j].p_world;
+  }
+  // Final classification of every observation at the solution.
+  for (size_t i = 0; i < num_obs; ++i) {
+    const std::optional<double> chi2 = chi2_of(i);
+    const bool inlier = chi2 && *chi2 <= threshold_of(i);
+    ba.observations[i].inlier = inlier;
+    result.num_outliers += inlier ? 0 : 1;
+  }
+  if (usable) {
+    // Held blocks keep the caller's exact values (the quaternion round trip would touch the last
+    // bits of a fixed keyframe).
+    for (size_t k = 0; k < poses.size(); ++k) {
+      if (ba.keyframes[k].fixed || (gauge_fixed && k == 0)) continue;
+      ba.keyframes[k].T_cam_world = ParametersToPose(poses[k].data());
+    }
+    for (size_t j = 0; j < points.size(); ++j) {
+      if (!ba.points[j].fixed) ba.points[j].p_world = points[j];
+    }
+  }
+  return result;
+}
+
+}  // namespace dspslam::optim

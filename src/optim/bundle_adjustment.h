@@ -1,0 +1,64 @@
+#pragma once
+// Local bundle adjustment over keyframes and map points (DESIGN §2 LocalMapper; REFERENCE §4:
+// 10 LM iterations, robust losses, Ceres SPARSE_SCHUR). Works on a plain problem description so
+// the map's locks are not held while solving: the LocalMapper copies the local window in,
+// solves, and writes the results back. Camera–object edges join this problem later (issue 6).
+#include <cstdint>
+#include <vector>
+
+#include "camera/camera_model.h"
+#include "geometry/se3.h"
+
+namespace dspslam::optim {
+
+struct BaKeyframe {
+  uint64_t id = 0;            ///< caller's id, carried through
+  geometry::SE3 T_cam_world;  ///< initial value in, solution out
+  bool fixed = false;         ///< held constant (keyframes that see the window's points)
+};
+
+struct BaPoint {
+  uint64_t id = 0;
+  geometry::Vec3 p_world;  ///< initial value in, solution out
+  bool fixed = false;
+};
+
+struct BaObservation {
+  int keyframe = 0;   ///< index into BaProblem::keyframes
+  int point = 0;      ///< index into BaProblem::points
+  geometry::Vec2 uv;  ///< raw pixel
+  double sigma_px = 1.0;
+  double depth = 0;  ///< camera-frame z, ≤ 0: none
+  double sigma_depth = 0.05;
+  bool inlier = true;  ///< out: false when χ² exceeded the threshold at the end
+};
+
+struct BaProblem {
+  std::vector<BaKeyframe> keyframes;
+  std::vector<BaPoint> points;
+  std::vector<BaObservation> observations;
+};
+
+struct BaOptions {
+  int iterations = 10;          ///< LM iterations of the first (robust) pass
+  int refine_iterations = 5;    ///< after outlier removal, a second pass (0: none)
+  double chi2_2d = 5.991;       ///< outliers: χ² above this (2 dof) ...
+  double chi2_3d = 7.815;       ///< ... or this (with depth, 3 dof)
+  int num_threads = 1;          ///< Ceres threads
+  bool gauge_fix_first = true;  ///< fix keyframes[0] when no keyframe is fixed
+
+  void Check() const;
+};
+
+struct BaResult {
+  double initial_cost = 0, final_cost = 0;  ///< Ceres costs of the first pass
+  int num_outliers = 0;
+  bool converged = false;  ///< the last pass met a Ceres tolerance (not the iteration cap) and
+                           ///< its solution is usable; when unusable nothing is written back
+};
+
+/// Solves in place. Throws std::invalid_argument for indices out of range.
+BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
+                               const BaOptions& options = {});
+
+}  // namespace dspslam::optim

@@ -1,0 +1,1 @@
+dspslam_module(system DEPS tracking mapping LIBS Threads::Threads)

@@ -1,0 +1,109 @@
+#pragma once
+// The System (DESIGN §2, §4): wires the Tracker thread and the LocalMapper thread around one
+// map, in three modes:
+//  - offline:  every frame is tracked, as fast as possible (the caller blocks when the tracker
+//              falls behind by more than a few events);
+//  - realtime: the caller plays the sensors at their rate; a frame that arrives while the
+//              previous one still waits for the tracker is dropped (counted), so latency stays
+//              bounded by one frame;
+//  - sync:     every stage runs inline in the caller's thread, in order: deterministic.
+// The system never reads files (apps feed it from a reader; DESIGN §3).
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <variant>
+#include <vector>
+
+#include "camera/camera_model.h"
+#include "core/bounded_queue.h"
+#include "lidar/lidar_options.h"
+#include "map/map.h"
+#include "mapping/local_mapper.h"
+#include "tracking/tracker.h"
+
+namespace dspslam::system {
+
+enum class RunMode { kOffline, kRealtime, kSync };
+const char* ToString(RunMode mode);
+std::optional<RunMode> ParseRunMode(const std::string& name);
+
+struct SystemOptions {
+  RunMode mode = RunMode::kOffline;        ///< see the file comment
+  tracking::TrackingOptions tracking;      ///< features, depth, tracking thresholds
+  mapping::MappingOptions mapping;         ///< local mapping and BA
+  int input_queue_capacity = 8;            ///< sensor events waiting for the tracker
+
+  void Check() const;
+};
+
+/// One input frame's outcome with its final pose (resolved against the optimised map).
+struct FrameRecord {
+  tracking::TrackResult track;
+  geometry::SE3 T_world_cam;  ///< final pose (valid when track.state is kOk or kNewSegment)
+  bool has_pose() const {
+    return track.state == tracking::TrackingState::kOk ||
+           track.state == tracking::TrackingState::kNewSegment;
+  }
+};
+
+struct SystemStats {
+  int frames_received = 0;
+  int frames_dropped = 0;   ///< realtime mode only
+  int frames_tracked = 0;   ///< state ok or new segment
+  int frames_lost = 0;      ///< state lost
+  int frames_not_initialised = 0;
+  int segments = 0;
+  int keyframes = 0, keyframes_inserted = 0, map_points = 0;
+};
+
+class System {
+ public:
+  /// `lidar`: calibration when the sequence has a LiDAR (metric scale needs it).
+  System(std::shared_ptr<const camera::CameraModel> camera,
+         std::optional<lidar::LidarOptions> lidar, const SystemOptions& options);
+  ~System();
+  System(const System&) = delete;
+  System& operator=(const System&) = delete;
+
+  /// Starts the threads (no-op in sync mode).
+  void Start();
+  /// Feeds one scan (never dropped). Events must come in time order (camera clock).
+  void AddScan(lidar::LidarScan scan);
+  /// Feeds one frame. Returns false when realtime mode dropped it.
+  bool AddFrame(tracking::FrameInput frame);
+  /// Processes everything queued, then joins the threads. Idempotent.
+  void Stop();
+
+  /// Every received frame in order (dropped ones excluded), with final poses. Call after Stop().
+  std::vector<FrameRecord> Frames() const;
+  SystemStats Stats() const;
+  std::vector<mapping::MappingTimes> MappingTimes() const { return mapper_.times(); }
+  const map::Map& map() const { return map_; }
+  const SystemOptions& options() const { return options_; }
+  /// Frames processed so far (for progress lines; thread-safe).
+  int frames_done() const { return frames_done_.load(); }
+
+ private:
+  using Event = std::variant<tracking::FrameInput, lidar::LidarScan>;
+  void Run();
+  void Handle(Event event);
+
+  SystemOptions options_;
+  map::Map map_;
+  tracking::Tracker tracker_;
+  mapping::LocalMapper mapper_;
+  core::BoundedQueue<Event> queue_;
+  std::thread thread_;
+  std::atomic<int> frames_waiting_{0};
+  std::atomic<int> frames_done_{0};
+  std::atomic<int> frames_dropped_{0};
+  int frames_received_ = 0;
+  bool stopped_ = false;
+  mutable std::mutex results_mutex_;
+  std::vector<tracking::TrackResult> results_;
+};
+
+}  // namespace dspslam::system

@@ -1,0 +1,1 @@
+dspslam_module(tracking DEPS map optim lidar)

@@ -1,0 +1,457 @@
+#include "tracking/tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+
+#include "core/timing.h"
+#include "optim/pose_only.h"
+
+namespace dspslam::tracking {
+
+using geometry::SE3;
+using geometry::Vec2;
+using geometry::Vec3;
+using map::kNoId;
+using map::PointId;
+
+const char* ToString(TrackingState state) {
+  switch (state) {
+    case TrackingState::kNotInitialised: return "not_initialised";
+    case TrackingState::kOk: return "ok";
+    case TrackingState::kNewSegment: return "new_segment";
+    case TrackingState::kLost: return "lost";
+  }
+  return "?";
+}
+
+struct Tracker::FrameData {
+  int index = 0;
+  int64_t t_ns = 0;
+  features::FeatureSet features;
+  std::vector<Vec3> bearing;       // unit ray per keypoint (zero when the model has none)
+  std::vector<lidar::KeypointDepth> depth;
+  std::vector<bool> movable;
+  std::vector<PointId> points;     // matched map point, or kNoId
+  std::vector<Vec3> p_world;       // matched position (map point or last frame's depth point)
+  std::vector<bool> matched;
+  SE3 T_world_cam;
+  std::optional<features::FeatureGrid> grid;
+  bool deskewed = false;  // LiDAR points were moved to the image time with a known motion
+
+  int size() const { return features.size(); }
+  // The camera-frame point of keypoint i from its LiDAR depth (z along the optical axis).
+  std::optional<Vec3> DepthPoint(int i) const {
+    if (!depth[i].valid() || bearing[i].z() <= 1e-6) return std::nullopt;
+    return bearing[i] * (depth[i].depth / bearing[i].z());
+  }
+  void ClearMatch(int i) {
+    matched[i] = false;
+    points[i] = kNoId;
+  }
+};
+
+static std::shared_ptr<const camera::VirtualPinhole> MakeVirtual(
+    std::shared_ptr<const camera::CameraModel> camera, double fov_deg) {
+  if (fov_deg <= 0) return std::make_shared<camera::VirtualPinhole>(camera);
+  return std::make_shared<camera::VirtualPinhole>(camera::VirtualPinhole::ForFieldOfView(
+      camera, fov_deg, camera->width(), camera->height()));
+}
+
+Tracker::Tracker(std::shared_ptr<const camera::CameraModel> camera,
+                 std::optional<lidar::LidarOptions> lidar, const TrackingOptions& options,
+                 map::Map* map)
+    : camera_(std::move(camera)),
+      lidar_(std::move(lidar)),
+      options_(options),
+      map_(map),
+      extractor_(options.orb),
+      virtual_(MakeVirtual(camera_, options.virtual_fov_deg)),
+      depth_(virtual_, options.depth) {
+  options_.Check();
+  if (lidar_) {
+    lidar_->Check();
+    scans_.emplace(options_.scans, lidar_->time_offset_s);
+  }
+}
+
+void Tracker::AddScan(lidar::LidarScan scan) {
+  if (scans_) scans_->Add(std::move(scan));
+}
+
+void Tracker::ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackResult* r) {
+  core::Timer timer;
+  f->features = extractor_.Extract(input.image);
+  const int n = f->size();
+  r->times.orb_ms = timer.ElapsedMs();
+  timer.Restart();
+
+  f->bearing.assign(n, Vec3::Zero());
+  f->movable.assign(n, false);
+  std::vector<Vec2> raw(n);
+  std::vector<std::optional<Vec2>> rectified(n);
+  const bool masks = options_.ignore_movable && !input.movable_mask.empty();
+  for (int i = 0; i < n; ++i) {
+    raw[i] = f->features.keypoints[i].uv;
+    if (auto b = camera_->Unproject(raw[i])) f->bearing[i] = *b;
+    rectified[i] = virtual_->RectifyPoint(raw[i]);
+    if (masks) {
+      const int u = std::clamp(int(std::lround(raw[i].x())), 0, input.movable_mask.cols - 1);
+      const int v = std::clamp(int(std::lround(raw[i].y())), 0, input.movable_mask.rows - 1);
+      f->movable[i] = input.movable_mask.at<uint8_t>(v, u) != 0;
+    }
+  }
+  // LiDAR points of the scans around the image time, moved to it with the motion estimate.
+  std::vector<Vec3> points_cam;
+  if (scans_) {
+    for (const lidar::LidarScan* scan : scans_->Select(input.t_ns)) {
+      lidar::DeskewToImage(*scan, scans_->offset_ns(), lidar_->T_cam_lidar, motion_, input.t_ns,
+                           lidar_->min_range, lidar_->max_range, &points_cam);
+    }
+    f->deskewed = motion_known_;
+  }
+  f->depth = depth_.Associate(raw, rectified, points_cam);
+  for (int i = 0; i < n; ++i) {
+    if (f->depth[i].valid()) ++r->num_depth;
+  }
+  r->num_features = n;
+  r->times.depth_ms = timer.ElapsedMs();
+
+  f->points.assign(n, kNoId);
+  f->p_world.assign(n, Vec3::Zero());
+  f->matched.assign(n, false);
+  f->grid.emplace(f->features.keypoints, camera_->width(), camera_->height());
+}
+
+TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
+  core::Timer total;
+  TrackResult r;
+  r.frame_index = input.index;
+  r.t_ns = input.t_ns;
+  FrameData f;
+  f.index = input.index;
+  f.t_ns = input.t_ns;
+  ExtractAndAssociate(input, &f, &r);
+
+  // Motion model: constant body twist since the last tracked frame.
+  const double dt = last_.valid ? (input.t_ns - last_.t_ns) * 1e-9 : 0.0;
+  const SE3 predicted = last_.valid ? last_.T_world_cam * motion_.Relative(dt) : SE3();
+
+  if (segment_ < 0 || !last_.valid) {
+    // First map, or still lost: start a segment where the motion model puts the camera.
+    const bool was_lost = segment_ >= 0;
+    if (StartSegment(input, &f, predicted, &r)) {
+      r.state = was_lost ? TrackingState::kNewSegment : TrackingState::kOk;
+    } else {
+      r.state = was_lost ? TrackingState::kLost : TrackingState::kNotInitialised;
+      r.T_world_cam = predicted;
+    }
+    r.times.total_ms = total.ElapsedMs();
+    return r;
+  }
+
+  core::Timer stage;
+  int inliers = TrackLastFrame(&f, predicted);
+  r.times.motion_ms = stage.ElapsedMs();
+  stage.Restart();
+  if (inliers < options_.min_inliers) f.T_world_cam = predicted;  // try the local map anyway
+  inliers = TrackLocalMap(&f);
+  r.times.local_map_ms = stage.ElapsedMs();
+  r.num_inliers = inliers;
+
+  if (inliers < options_.min_inliers) {
+    // Lost: report it and start a new map segment at the predicted pose instead of failing.
+    last_.valid = false;
+    if (StartSegment(input, &f, predicted, &r)) {
+      r.state = TrackingState::kNewSegment;
+    } else {
+      r.state = TrackingState::kLost;
+      r.T_world_cam = predicted;
+      // Keep predicting from the motion model so the next segment starts near the truth.
+      last_.valid = false;
+      last_.T_world_cam = predicted;
+      last_.t_ns = input.t_ns;
+    }
+    r.times.total_ms = total.ElapsedMs();
+    return r;
+  }
+
+  r.state = TrackingState::kOk;
+  r.segment = segment_;
+  r.T_world_cam = f.T_world_cam;
+  motion_ = lidar::CameraMotion::FromPoses(last_.T_world_cam, last_.t_ns, f.T_world_cam, f.t_ns);
+  motion_known_ = true;
+
+  if (provisional_ && f.deskewed) {
+    // The segment's map was built before the motion was known, from LiDAR points up to half a
+    // sweep away from the image time (tens of centimetres at driving speed). Now that this
+    // frame's depth is motion-compensated, start the segment again from it, in the same place.
+    map_->EraseSegment(segment_);
+    --segment_;
+    StartSegment(input, &f, f.T_world_cam, &r);
+    r.state = TrackingState::kOk;
+    r.times.total_ms = total.ElapsedMs();
+    return r;
+  }
+
+  stage.Restart();
+  ++frames_since_keyframe_;
+  if (NeedKeyframe(f, mapper_idle)) {
+    r.new_keyframe = InsertKeyframe(input, f);
+    reference_ = r.new_keyframe;
+    frames_since_keyframe_ = 0;
+  }
+  r.times.keyframe_ms = stage.ElapsedMs();
+  r.reference = reference_;
+  if (auto T_world_ref = map_->ResolvePose(reference_)) {
+    r.T_ref_cam = T_world_ref->Inverse() * f.T_world_cam;
+  }
+  Remember(f);
+  if (r.new_keyframe != kNoId) {
+    // The keyframe's new depth points are map points now; track them as such.
+    const std::vector<PointId> ids = map_->KeyframePoints(r.new_keyframe);
+    for (size_t i = 0; i < ids.size() && i < last_.points.size(); ++i) {
+      if (ids[i] != kNoId) last_.points[i] = ids[i];
+    }
+  }
+  r.times.total_ms = total.ElapsedMs();
+  return r;
+}
+
+bool Tracker::StartSegment(const FrameInput& input, FrameData* f, const SE3& T_world_cam,
+                           TrackResult* r) {
+  int usable = 0;
+  for (int i = 0; i < f->size(); ++i) {
+    if (f->DepthPoint(i) && !f->movable[i]) ++usable;
+  }
+  if (usable < options_.min_init_depth_points) return false;
+  ++segment_;
+  provisional_ = !f->deskewed;
+  std::fill(f->matched.begin(), f->matched.end(), false);
+  std::fill(f->points.begin(), f->points.end(), kNoId);
+  f->T_world_cam = T_world_cam;
+  r->new_keyframe = InsertKeyframe(input, *f);
+  reference_ = r->new_keyframe;
+  reference_tracked_ = usable;
+  frames_since_keyframe_ = 0;
+  r->segment = segment_;
+  r->T_world_cam = T_world_cam;
+  r->reference = reference_;
+  r->T_ref_cam = SE3();
+  r->num_inliers = usable;
+  Remember(*f);
+  const std::vector<PointId> ids = map_->KeyframePoints(reference_);
+  for (size_t i = 0; i < ids.size() && i < last_.points.size(); ++i) last_.points[i] = ids[i];
+  return true;
+}
+
+int Tracker::TrackLastFrame(FrameData* f, const SE3& predicted) {
+  const SE3 T_cam_world = predicted.Inverse();
+  std::vector<Vec2> pred(last_.features.size(),
+                         Vec2::Constant(std::numeric_limits<double>::quiet_NaN()));
+  for (int i = 0; i < last_.features.size(); ++i) {
+    if (!last_.has_position[i]) continue;
+    if (auto uv = camera_->Project(T_cam_world * last_.p_world[i]);
+        uv && camera_->InImage(*uv)) {
+      pred[i] = *uv;
+    }
+  }
+  auto match = [&](double radius) {
+    std::vector<int> m = features::MatchFrames(last_.features, f->features, *f->grid, extractor_,
+                                               pred, radius, options_.matcher);
+    int count = 0;
+    for (int i = 0; i < static_cast<int>(m.size()); ++i) {
+      if (m[i] >= 0 && !f->movable[m[i]]) ++count;
+    }
+    return std::make_pair(m, count);
+  };
+  auto [m, count] = match(options_.search_radius_px);
+  if (count < 20) std::tie(m, count) = match(2 * options_.search_radius_px);
+  for (int i = 0; i < static_cast<int>(m.size()); ++i) {
+    const int j = m[i];
+    if (j < 0 || f->movable[j]) continue;
+    f->matched[j] = true;
+    f->points[j] = last_.points[i];
+    f->p_world[j] = last_.p_world[i];
+  }
+  f->T_world_cam = predicted;
+  if (count < 10) return count;
+  return Optimise(f);
+}
+
+int Tracker::Optimise(FrameData* f) {
+  std::vector<optim::PoseObservation> obs;
+  std::vector<int> index;
+  for (int i = 0; i < f->size(); ++i) {
+    if (!f->matched[i]) continue;
+    optim::PoseObservation o;
+    o.p_world = f->p_world[i];
+    o.uv = f->features.keypoints[i].uv;
+    o.sigma_px = extractor_.SigmaOfLevel(f->features.keypoints[i].octave);
+    if (f->depth[i].valid()) {
+      o.depth = f->depth[i].depth;
+      o.sigma_depth = f->depth[i].sigma;
+    }
+    obs.push_back(o);
+    index.push_back(i);
+  }
+  if (static_cast<int>(obs.size()) < 6) return 0;
+  const optim::PoseOnlyResult result =
+      optim::OptimizePose(*camera_, f->T_world_cam.Inverse(), obs, options_.pose);
+  f->T_world_cam = result.T_cam_world.Inverse();
+  for (size_t k = 0; k < index.size(); ++k) {
+    if (!result.inlier[k]) f->ClearMatch(index[k]);
+  }
+  return result.num_inliers;
+}
+
+int Tracker::TrackLocalMap(FrameData* f) {
+  // Local keyframes: the ones seeing the frame's tracked points, plus the reference's
+  // covisible neighbours (ORB-SLAM's K1 ∪ K2), at most max_local_keyframes.
+  std::vector<PointId> tracked;
+  for (int i = 0; i < f->size(); ++i) {
+    if (f->matched[i] && f->points[i] != kNoId) tracked.push_back(f->points[i]);
+  }
+  std::vector<map::KeyframeId> local;
+  std::set<map::KeyframeId> seen;
+  auto add = [&](map::KeyframeId id) {
+    if (static_cast<int>(local.size()) < options_.max_local_keyframes && seen.insert(id).second) {
+      local.push_back(id);
+    }
+  };
+  const auto observing = map_->KeyframesObserving(tracked);
+  for (const auto& [id, n] : observing) add(id);
+  add(reference_);
+  const size_t first_ring = std::min<size_t>(local.size(), 10);
+  for (size_t k = 0; k < first_ring; ++k) {
+    for (const auto& [id, n] : map_->Covisible(local[k], 10)) add(id);
+  }
+  if (!observing.empty()) reference_ = observing.front().first;
+
+  const std::vector<map::PointView> views = map_->PointsOf(local);
+  const std::set<PointId> already(tracked.begin(), tracked.end());
+  const SE3 T_cam_world = f->T_world_cam.Inverse();
+  const Vec3 centre = f->T_world_cam.translation();
+  std::vector<features::ProjectedPoint> projected;
+  std::vector<const map::PointView*> candidates;
+  std::vector<PointId> visible;
+  for (const map::PointView& v : views) {
+    if (already.count(v.id)) continue;
+    const Vec3 p_cam = T_cam_world * v.p_world;
+    const auto uv = camera_->Project(p_cam);
+    if (!uv || !camera_->InImage(*uv)) continue;
+    const Vec3 ray = v.p_world - centre;
+    const double dist = ray.norm();
+    if (dist < 0.8 * v.min_distance || dist > 1.2 * v.max_distance) continue;
+    const double view_cos = ray.dot(v.normal) / dist;
+    if (view_cos < 0.5) continue;
+    features::ProjectedPoint pp;
+    pp.uv = *uv;
+    pp.predicted_level = extractor_.PredictLevel(dist, v.max_distance, 0);
+    pp.descriptor = v.descriptor.ptr<uint8_t>();
+    pp.radius_scale = view_cos > 0.998 ? 1.0 : 1.6;
+    projected.push_back(pp);
+    candidates.push_back(&v);
+    visible.push_back(v.id);
+  }
+  std::vector<bool> taken(f->size());
+  for (int i = 0; i < f->size(); ++i) taken[i] = f->matched[i] || f->movable[i];
+  const std::vector<int> m = features::MatchByProjection(
+      f->features, *f->grid, extractor_, projected, options_.local_radius_px, options_.matcher,
+      &taken);
+  for (size_t k = 0; k < m.size(); ++k) {
+    if (m[k] < 0) continue;
+    f->matched[m[k]] = true;
+    f->points[m[k]] = candidates[k]->id;
+    f->p_world[m[k]] = candidates[k]->p_world;
+  }
+  for (PointId id : tracked) visible.push_back(id);
+  map_->IncreaseVisible(visible);
+
+  const int inliers = Optimise(f);
+  std::vector<PointId> found;
+  for (int i = 0; i < f->size(); ++i) {
+    if (f->matched[i] && f->points[i] != kNoId) found.push_back(f->points[i]);
+  }
+  map_->IncreaseFound(found);
+  return inliers;
+}
+
+bool Tracker::NeedKeyframe(const FrameData& f, bool mapper_idle) const {
+  // ORB-SLAM3's RGB-D rule (REFERENCE §4) with LiDAR depth in place of stereo depth.
+  int tracked = 0, close_tracked = 0, close_untracked = 0;
+  for (int i = 0; i < f.size(); ++i) {
+    const bool is_map_point = f.matched[i] && f.points[i] != kNoId;
+    if (is_map_point) ++tracked;
+    if (f.depth[i].valid() && f.depth[i].depth < options_.close_depth_m && !f.movable[i]) {
+      if (f.matched[i]) {
+        ++close_tracked;
+      } else {
+        ++close_untracked;
+      }
+    }
+  }
+  const int ref_tracked = std::max(1, map_->TrackedPoints(reference_, 2));
+  const bool need_close = close_tracked < options_.keyframe_min_close_tracked &&
+                          close_untracked > options_.keyframe_min_close_untracked;
+  const bool c1a = frames_since_keyframe_ >= options_.keyframe_max_frames;
+  const bool c1b = mapper_idle;
+  const bool c1c = tracked < 0.25 * ref_tracked || need_close;
+  const bool c2 = (tracked < options_.keyframe_track_ratio * ref_tracked || need_close) &&
+                  tracked > 15;
+  return (c1a || c1b || c1c) && (c2 || c1a);
+}
+
+map::KeyframeId Tracker::InsertKeyframe(const FrameInput& input, const FrameData& f) {
+  map::Keyframe kf;
+  kf.frame_index = input.index;
+  kf.t_ns = input.t_ns;
+  kf.segment = segment_;
+  kf.T_world_cam = f.T_world_cam;
+  kf.features = f.features;
+  kf.bearing = f.bearing;
+  kf.movable = f.movable;
+  kf.points.assign(f.size(), kNoId);
+  kf.depth.assign(f.size(), 0.0);
+  kf.depth_sigma.assign(f.size(), 0.0);
+  std::vector<map::NewPoint> fresh;
+  for (int i = 0; i < f.size(); ++i) {
+    if (f.depth[i].valid()) {
+      kf.depth[i] = f.depth[i].depth;
+      kf.depth_sigma[i] = f.depth[i].sigma;
+    }
+    if (f.matched[i] && f.points[i] != kNoId) {
+      kf.points[i] = f.points[i];
+    } else if (!f.movable[i]) {
+      if (auto p = f.DepthPoint(i)) fresh.push_back({i, f.T_world_cam * *p});
+    }
+  }
+  return map_->InsertKeyframe(std::move(kf), fresh);
+}
+
+void Tracker::Remember(const FrameData& f) {
+  last_.valid = true;
+  last_.t_ns = f.t_ns;
+  last_.T_world_cam = f.T_world_cam;
+  last_.features = f.features;
+  last_.points.assign(f.size(), kNoId);
+  last_.p_world.assign(f.size(), Vec3::Zero());
+  last_.has_position.assign(f.size(), false);
+  for (int i = 0; i < f.size(); ++i) {
+    if (f.matched[i]) {
+      last_.points[i] = f.points[i];
+      last_.p_world[i] = f.p_world[i];
+      last_.has_position[i] = true;
+    } else if (!f.movable[i]) {
+      // Depth points of the last frame anchor the next one even when they are not map points
+      // (ORB-SLAM's visual-odometry points for RGB-D).
+      if (auto p = f.DepthPoint(i)) {
+        last_.p_world[i] = f.T_world_cam * *p;
+        last_.has_position[i] = true;
+      }
+    }
+  }
+}
+
+}  // namespace dspslam::tracking

@@ -1,0 +1,117 @@
+#pragma once
+// The Tracker (DESIGN §2 steps 1–5): ORB on the raw image, keypoints rectified into the virtual
+// pinhole, LiDAR depth from the scans around the image time (deskewed with the motion model),
+// motion-model and local-map tracking with pose-only optimisation, keyframe decision. It runs in
+// whatever thread calls Track() (the System owns that thread); the map is shared with the
+// LocalMapper through the map's own locks.
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "camera/camera_model.h"
+#include "camera/virtual_pinhole.h"
+#include "features/matcher.h"
+#include "features/orb_extractor.h"
+#include "lidar/deskew.h"
+#include "lidar/lidar_options.h"
+#include "lidar/scan_buffer.h"
+#include "map/map.h"
+#include "tracking/tracking_options.h"
+
+namespace dspslam::tracking {
+
+struct FrameInput {
+  int index = 0;
+  int64_t t_ns = 0;
+  cv::Mat image;          ///< 8-bit grey or BGR
+  cv::Mat movable_mask;   ///< optional CV_8U, non-zero on objects of movable classes
+};
+
+enum class TrackingState {
+  kNotInitialised,  ///< no map yet (too little depth so far)
+  kOk,              ///< tracked
+  kNewSegment,      ///< tracking was lost; a new map segment starts at this frame
+  kLost,            ///< lost, and the frame had too little depth to start a new segment
+};
+const char* ToString(TrackingState state);
+
+struct StageTimes {
+  double orb_ms = 0, depth_ms = 0, motion_ms = 0, local_map_ms = 0, keyframe_ms = 0, total_ms = 0;
+};
+
+struct TrackResult {
+  int frame_index = 0;
+  int64_t t_ns = 0;
+  TrackingState state = TrackingState::kNotInitialised;
+  int segment = 0;
+  /// Pose when state is kOk or kNewSegment: T_world_cam = pose(reference) · T_ref_cam, so later
+  /// corrections of the reference keyframe (BA) carry over to the frame.
+  geometry::SE3 T_world_cam;
+  map::KeyframeId reference = map::kNoId;
+  geometry::SE3 T_ref_cam;
+  map::KeyframeId new_keyframe = map::kNoId;  ///< set when this frame became a keyframe
+  int num_features = 0, num_depth = 0, num_matches = 0, num_inliers = 0;
+  StageTimes times;
+};
+
+class Tracker {
+ public:
+  /// `map` must outlive the tracker. Throws std::invalid_argument when options fail Check().
+  Tracker(std::shared_ptr<const camera::CameraModel> camera,
+          std::optional<lidar::LidarOptions> lidar, const TrackingOptions& options,
+          map::Map* map);
+
+  /// LiDAR scans, in arrival order (LiDAR clock).
+  void AddScan(lidar::LidarScan scan);
+  /// Tracks one frame. `mapper_idle`: whether local mapping could take a keyframe now (the
+  /// keyframe decision inserts more eagerly when it is).
+  TrackResult Track(const FrameInput& frame, bool mapper_idle);
+
+  const features::OrbExtractor& extractor() const { return extractor_; }
+  const camera::VirtualPinhole& virtual_camera() const { return *virtual_; }
+
+ private:
+  struct FrameData;  // keypoints, bearings, depth, matches of the current frame
+  struct LastFrame {
+    bool valid = false;
+    int64_t t_ns = 0;
+    geometry::SE3 T_world_cam;
+    features::FeatureSet features;
+    std::vector<geometry::Vec3> p_world;   // per keypoint: matched map point or depth point
+    std::vector<map::PointId> points;      // per keypoint: map point id or kNoId
+    std::vector<bool> has_position;
+  };
+
+  void ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackResult* r);
+  bool StartSegment(const FrameInput& input, FrameData* f, const geometry::SE3& T_world_cam,
+                    TrackResult* r);
+  int TrackLastFrame(FrameData* f, const geometry::SE3& predicted);
+  int TrackLocalMap(FrameData* f);
+  int Optimise(FrameData* f);
+  bool NeedKeyframe(const FrameData& f, bool mapper_idle) const;
+  map::KeyframeId InsertKeyframe(const FrameInput& input, const FrameData& f);
+  void Remember(const FrameData& f);
+
+  std::shared_ptr<const camera::CameraModel> camera_;
+  std::optional<lidar::LidarOptions> lidar_;
+  TrackingOptions options_;
+  map::Map* map_;
+  features::OrbExtractor extractor_;
+  std::shared_ptr<const camera::VirtualPinhole> virtual_;
+  lidar::DepthAssociator depth_;
+  std::optional<lidar::ScanBuffer> scans_;
+
+  int segment_ = -1;
+  LastFrame last_;
+  lidar::CameraMotion motion_;   // body twist per second from the last two tracked frames
+  bool motion_known_ = false;    // motion_ was estimated (not the initial zero)
+  bool provisional_ = false;     // the segment's map was made from LiDAR points not deskewed
+  map::KeyframeId reference_ = map::kNoId;
+  int reference_tracked_ = 0;    // tracked points of the reference keyframe when inserted
+  int last_keyframe_frame_ = 0;
+  int frames_since_keyframe_ = 0;
+};
+
+}  // namespace dspslam::tracking
