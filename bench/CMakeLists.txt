@@ -1,15 +1,15 @@
 # Google Benchmark programs; each prints its figures (see bench/README.md for how to run them).
 
-# Camera: KB8 projection, fisheye mask rectification (contour vs remap); see README_camera.md.
+# Camera: KB8 projection, fisheye mask rectification (contour vs remap); see README.md.
 add_executable(bench_camera bench_camera.cc)
 target_link_libraries(bench_camera PRIVATE dspslam_camera benchmark::benchmark)
 
-# Shape decoder: evaluation throughput, gradients, shipped vs DeepSDF 8x512; see README_decoder.md.
+# Shape decoder: evaluation throughput, gradients, shipped vs DeepSDF 8x512; see README.md.
 add_executable(bench_decoder bench_decoder.cc)
 target_link_libraries(bench_decoder PRIVATE dspslam_shape benchmark::benchmark)
 
 # Shape: object reconstruction (pose + shape optimisation) and decoder mesh extraction for the
-# shipped and the 8x512 DeepSDF architectures; see README_shape.md.
+# shipped and the 8x512 DeepSDF architectures; see README.md.
 add_executable(bench_shape bench_shape.cc)
 target_link_libraries(bench_shape PRIVATE dspslam_shape benchmark::benchmark)
 target_compile_definitions(bench_shape PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,4 +1,4 @@
-// ORB extraction figures (bench/README_features.md):
+// ORB extraction figures (bench/README.md):
 //   bench_features [IMAGE] [--runs N] [--cv_threads N]
 // times OrbExtractor::Extract (2000 features, 8 levels, 1.2, FAST 20 / 7) and, as the baseline in
 // the same run, cv::ORB::detectAndCompute with 2000 features on one KITTI frame (default: the

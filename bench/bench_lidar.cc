@@ -1,4 +1,4 @@
-// LiDAR depth association figures (bench/README_lidar.md): the paper's strategy (rectify the
+// LiDAR depth association figures (bench/README.md): the paper's strategy (rectify the
 // ~2000 keypoints into the virtual pinhole, project the points with a plain pinhole) against
 // distorting every LiDAR point through the real lens model, per frame, median over --runs runs:
 //   bench_lidar [--data DIR] [--runs N]

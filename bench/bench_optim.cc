@@ -1,7 +1,7 @@
 // Optim module benchmarks: pose-only optimisation (the tracker runs it twice per frame inside a
 // 30 ms budget) and local bundle adjustment (the LocalMapper, once per keyframe).
 //
-// Run: ./bench_optim [google benchmark flags]; see bench/README_optim.md.
+// Run: ./bench_optim [google benchmark flags]; see bench/README.md.
 // Inputs are synthetic, seeded (seed 1): a KITTI-like pinhole with radial-tangential distortion
 // or a 1280x960 Kannala-Brandt fisheye, points 3–40 m away, 1 px / 3 cm noise, depth on half of
 // the observations, 20 % gross outliers for pose-only and 5 % for BA.

@@ -1,4 +1,4 @@
-// Simulator figures (bench/README_sim.md):
+// Simulator figures (bench/README.md):
 //   bench_sim speed [--preset demo] [--seed N] [--threads N] [--duration S] [--out DIR]
 //       generates the preset and prints set-up time, generation time, camera frames per second
 //       (LiDAR included) and CPU seconds per frame (user + system of the whole process).

@@ -20,7 +20,7 @@
 // (2·window_radius_px + 1) columns × (2·window_radius_v_px + 1) rows, 5 × 7 by default. Taller
 // windows reach more beam rows but also span more depth on surfaces seen at a grazing angle
 // (the road: ~0.08 m per pixel row at 10 m on KITTI), which the spread test then rejects.
-// Measured (bench/README_lidar.md): 5 × 7 against the square 5 × 5 gains a third more coverage
+// Measured (bench/README.md): 5 × 7 against the square 5 × 5 gains a third more coverage
 // with a 32-beam LiDAR (the paper's own sensor) and loses 3 points of coverage on a KITTI
 // HDL-64 frame; two columns each side are needed to reject every keypoint within 1 px of a
 // silhouette (3 columns let up to a quarter of them through).

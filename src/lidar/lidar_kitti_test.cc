@@ -92,7 +92,7 @@ TEST(LidarKitti, Frame0KeypointDepthCoverageAndStrategiesAgree) {
   ::testing::Test::RecordProperty("lower_half_coverage", std::to_string(coverage));
   ::testing::Test::RecordProperty("edge_rejected", rectify.last_stats().edge);
   ASSERT_GT(lower, 300);
-  // Measured 0.48 (bench/README_lidar.md); the rest: between beam rows, or on depth edges and
+  // Measured 0.48 (bench/README.md); the rest: between beam rows, or on depth edges and
   // on the road far ahead (seen at a grazing angle, its depth spreads over the window).
   EXPECT_GT(coverage, 0.4) << lower_valid << " of " << lower;
   // The rectified KITTI camera is an ideal pinhole: both strategies see the same pixels.

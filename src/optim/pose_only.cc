@@ -45,7 +45,7 @@ PoseOnlyResult OptimizePose(const camera::CameraModel& camera, const geometry::S
   // The costs are built once per call and shared by the rounds' problems, which own nothing
   // (costs, losses and the manifold live here). Each round builds a fresh Problem over the
   // current inliers only: cheaper than keeping outliers in one problem with zeroed residuals
-  // (measured, bench/README_optim.md), since Ceres' per-block evaluation overhead exceeds the
+  // (measured, bench/README.md), since Ceres' per-block evaluation overhead exceeds the
   // cost of AddResidualBlock with the safety checks off.
   std::vector<std::unique_ptr<ceres::CostFunction>> costs;
   costs.reserve(n);
