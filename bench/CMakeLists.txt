@@ -31,3 +31,8 @@ target_link_libraries(bench_features PRIVATE dspslam_features opencv_imgcodecs)
 # Optim: pose-only optimisation and local bundle adjustment; see README.md.
 add_executable(bench_optim bench_optim.cc)
 target_link_libraries(bench_optim PRIVATE dspslam_optim benchmark::benchmark)
+
+# Backbone: tracking time per frame, realtime drops at 10/25 Hz, depth strategies in the
+# pipeline (a plain program over simulator sequences); see README.md.
+add_executable(bench_tracking bench_tracking.cc)
+target_link_libraries(bench_tracking PRIVATE dspslam_runner dspslam_sim dspslam_eval)

@@ -1,15 +1,28 @@
 #!/usr/bin/env bash
-# Sets up, builds and runs the demo on the embedded default data (the README's first command).
-# Until the full pipeline lands, the demo evaluates the bundled example trajectories:
-# an estimate in its own frame and scale against ground truth, aligned with Sim(3).
+# Sets up, builds and runs the demo on the embedded default (the README's first command):
+# generates the simulator's `demo` sequence (20 s of a street block, pinhole camera + LiDAR,
+# ground truth; seed 1), runs SLAM on it, and evaluates the trajectory against the ground truth.
+# Variables: BUILD_DIR (build), OUT (out/demo), PRESET (demo), SEED (1), MODE (offline).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
 BUILD_DIR=${BUILD_DIR:-build}
 OUT=${OUT:-out/demo}
+PRESET=${PRESET:-demo}
+SEED=${SEED:-1}
+MODE=${MODE:-offline}
+DSPSLAM="$BUILD_DIR/apps/dspslam/dspslam"
+SEQ="$OUT/sequence_${PRESET}_${SEED}"
 mkdir -p "$OUT"
-echo "[demo] dspslam eval traj on tests/data/example_{gt,est}.tum (Sim(3) alignment)"
-"$BUILD_DIR/apps/dspslam/dspslam" eval traj \
-  --gt tests/data/example_gt.tum --est tests/data/example_est.tum \
-  --align sim3 --json "$OUT/eval_traj.json"
-echo "[demo] wrote $OUT/eval_traj.json"
+if [ ! -f "$SEQ/sequence.yaml" ]; then
+  echo "[demo] generating the '$PRESET' sequence (seed $SEED) into $SEQ"
+  "$DSPSLAM" sim --preset "$PRESET" --seed "$SEED" --out "$SEQ" --overwrite
+else
+  echo "[demo] reusing $SEQ"
+fi
+echo "[demo] dspslam run ($MODE)"
+"$DSPSLAM" run --sequence "$SEQ" --out "$OUT/run" --mode "$MODE"
+echo "[demo] trajectory against the ground truth (SE3 alignment)"
+"$DSPSLAM" eval traj --gt "$SEQ/groundtruth/poses_tum.txt" --est "$OUT/run/trajectory.tum" \
+  --align se3 --json "$OUT/eval_traj.json"
+echo "[demo] results in $OUT/run (trajectory, keyframes, map points, stats.json) and $OUT/eval_traj.json"

@@ -2,7 +2,7 @@
 # The run pipeline as a library, so end-to-end tests and benchmarks run what the CLI runs.
 add_library(dspslam_runner runner/run_sequence.cc)
 target_include_directories(dspslam_runner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dspslam_runner PUBLIC dspslam_system dspslam_io PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(dspslam_runner PUBLIC dspslam_system dspslam_io PRIVATE dspslam_sim nlohmann_json::nlohmann_json)
 
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_executable(dspslam ${cli_sources})

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -20,6 +21,9 @@ struct RunArgs {
   double speed = 1.0;
   bool quiet = false;
   std::string depth_strategy = "rectify";
+  std::string movable_masks;
+  double virtual_fov_deg = 0;
+  bool no_movable_masks = false;
   int camera = -1;
 };
 
@@ -65,7 +69,21 @@ void Run(const RunArgs& args) {
   } else {
     core::ThrowInputError("--depth-strategy " + args.depth_strategy, "expected rectify or distort");
   }
+  options.system.tracking.virtual_fov_deg = args.virtual_fov_deg;
   options.max_frames = args.max_frames;
+  // Detections next to a generic sequence (the simulator writes them) mask movable objects.
+  if (!args.movable_masks.empty()) {
+    options.movable_masks_dir = args.movable_masks;
+    if (!std::filesystem::is_directory(options.movable_masks_dir)) {
+      core::ThrowInputError("--movable-masks " + args.movable_masks, "not a folder");
+    }
+  } else if (!args.no_movable_masks && std::filesystem::is_directory(
+                                             std::filesystem::path(root) / "detections" / "2d")) {
+    options.movable_masks_dir = std::filesystem::path(root) / "detections" / "2d";
+  }
+  if (!options.movable_masks_dir.empty()) {
+    spdlog::info("movable-object masks from {}", options.movable_masks_dir.string());
+  }
   if (!(args.speed > 0)) core::ThrowInputError("--speed", "must be > 0");
   options.realtime_speed = args.speed;
   if (!args.quiet) options.progress = PrintProgress;
@@ -107,6 +125,15 @@ void AddRunCommand(CLI::App& app) {
                   "LiDAR depth for keypoints: rectify (keypoints into a virtual pinhole, the "
                   "paper's) or distort (LiDAR points through the lens model)")
       ->capture_default_str();
+  cmd->add_option("--virtual-fov", args->virtual_fov_deg,
+                  "horizontal field of view (degrees) of the virtual pinhole keypoints are "
+                  "rectified into for LiDAR depth (0: automatic, see docs/slam.md)");
+  cmd->add_option("--movable-masks", args->movable_masks,
+                  "folder of per-frame 2D detections (<frame>.json, COCO RLE masks); keypoints on "
+                  "cars, buses, motorcycles and pedestrians do not anchor tracking (default: the "
+                  "sequence's detections/2d when present)");
+  cmd->add_flag("--no-movable-masks", args->no_movable_masks,
+                "ignore detections: every keypoint may anchor tracking");
   cmd->add_flag("--quiet", args->quiet, "no progress line");
   cmd->callback([args] { Run(*args); });
 }

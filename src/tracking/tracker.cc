@@ -392,7 +392,9 @@ bool Tracker::NeedKeyframe(const FrameData& f, bool mapper_idle) const {
       }
     }
   }
-  const int ref_tracked = std::max(1, map_->TrackedPoints(reference_, 2));
+  // ORB-SLAM counts the reference's points seen by at least 3 keyframes (2 while the map is young).
+  const int min_obs = map_->num_keyframes() > 2 ? 3 : 2;
+  const int ref_tracked = std::max(1, map_->TrackedPoints(reference_, min_obs));
   const bool need_close = close_tracked < options_.keyframe_min_close_tracked &&
                           close_untracked > options_.keyframe_min_close_untracked;
   const bool c1a = frames_since_keyframe_ >= options_.keyframe_max_frames;

@@ -26,7 +26,7 @@ struct TrackingOptions {
   int min_inliers = 30;             ///< fewer after optimisation: tracking lost
   int keyframe_max_frames = 10;     ///< a keyframe at least every this many frames (≈ fps)
   double keyframe_track_ratio = 0.75;  ///< ... or when tracked < ratio × the reference's points
-  int keyframe_min_close_tracked = 100;  ///< ... or when close tracked points fall below this
+  int keyframe_min_close_tracked = 50;   ///< ... or when close tracked points fall below this
   int keyframe_min_close_untracked = 70; ///< ... while this many close keypoints are untracked
   double close_depth_m = 40.0;      ///< "close" for the above
   /// Keypoints on masks of movable classes neither anchor tracking nor become map points

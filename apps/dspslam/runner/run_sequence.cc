@@ -1,5 +1,6 @@
 #include "runner/run_sequence.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <thread>
@@ -10,6 +11,7 @@
 #include "core/files.h"
 #include "core/timing.h"
 #include "io/trajectory_io.h"
+#include "sim/ground_truth.h"
 
 namespace dspslam::runner {
 
@@ -26,6 +28,41 @@ io::Settings ResolveSettings(const io::Sequence& sequence,
   }
   if (!s.lidar) s.lidar = sequence.info().settings.lidar;
   return s;
+}
+
+cv::Mat LoadMovableMask(const std::filesystem::path& file, const std::vector<std::string>& classes,
+                        int width, int height) {
+  if (!std::filesystem::exists(file)) return {};
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(core::ReadFileToString(file));
+  } catch (const nlohmann::json::exception& e) {
+    core::ThrowInputError(file.string(), std::string("not valid JSON: ") + e.what());
+  }
+  cv::Mat mask(height, width, CV_8U, cv::Scalar(0));
+  if (!j.contains("detections") || !j["detections"].is_array()) {
+    core::ThrowInputError(file.string() + ": detections", "expected an array");
+  }
+  for (const nlohmann::json& d : j["detections"]) {
+    const std::string cls = d.value("class", "");
+    if (std::find(classes.begin(), classes.end(), cls) == classes.end()) continue;
+    if (!d.contains("mask")) continue;
+    const nlohmann::json& m = d["mask"];
+    if (!m.contains("size") || !m.contains("counts") || !m["counts"].is_string()) {
+      core::ThrowInputError(file.string() + ": mask", "expected {\"size\": [h, w], \"counts\": \"...\"}");
+    }
+    const int h = m["size"][0].get<int>(), w = m["size"][1].get<int>();
+    if (h != height || w != width) {
+      core::ThrowInputError(file.string() + ": mask.size",
+                            "[" + std::to_string(h) + ", " + std::to_string(w) +
+                                "] differs from the image size [" + std::to_string(height) +
+                                ", " + std::to_string(width) + "]");
+    }
+    const std::optional<sim::Rle> rle = sim::RleFromString(m["counts"].get<std::string>(), h, w);
+    if (!rle) core::ThrowInputError(file.string() + ": mask.counts", "malformed COCO RLE");
+    mask.setTo(255, sim::DecodeRle(*rle));
+  }
+  return mask;
 }
 
 RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
@@ -68,6 +105,13 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     input.index = pending->index;
     input.t_ns = pending->t_ns;
     input.image = std::move(pending->image);
+    if (!options.movable_masks_dir.empty()) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06d.json", input.index);
+      input.movable_mask = LoadMovableMask(options.movable_masks_dir / name,
+                                           options.movable_classes, input.image.cols,
+                                           input.image.rows);
+    }
     pending.reset();
     sys.AddFrame(std::move(input));
     ++fed;

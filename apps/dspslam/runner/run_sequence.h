@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <functional>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "io/sequence.h"
@@ -17,6 +18,13 @@ struct RunOptions {
   system::SystemOptions system;  ///< mode, tracking, mapping
   int max_frames = -1;           ///< stop after this many camera frames (-1: all)
   double realtime_speed = 1.0;   ///< realtime mode: playback speed (2: twice the sensor rate)
+  /// Folder of per-frame 2D detections (`<frame>.json`, COCO RLE masks; the simulator writes
+  /// detections/2d/): keypoints on masks of movable classes are kept out of tracking and the
+  /// map (TrackingOptions::ignore_movable). Empty: no masks.
+  std::filesystem::path movable_masks_dir;
+  /// Classes whose masks count as movable.
+  std::vector<std::string> movable_classes = {"car", "bus", "truck", "motorcycle", "bicycle",
+                                              "pedestrian", "person"};
   /// Called about every 10 frames and at the end with (frames done, frames total).
   std::function<void(int, int, double)> progress;
 };
@@ -36,6 +44,11 @@ struct RunOutput {
 /// replaces camera, ORB and LiDAR sections (throws core::InputError on a bad file).
 io::Settings ResolveSettings(const io::Sequence& sequence,
                              const std::filesystem::path& settings_file);
+
+/// The union of the movable-class masks of one frame's detection file (CV_8U, 255 on them), or
+/// an empty Mat when the file does not exist. Throws core::InputError for a malformed file.
+cv::Mat LoadMovableMask(const std::filesystem::path& file, const std::vector<std::string>& classes,
+                        int width, int height);
 
 /// Plays the whole sequence (from its start) through a new System.
 RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,

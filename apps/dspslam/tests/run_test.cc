@@ -3,14 +3,19 @@
 // KITTI raw frames against an independent LiDAR-only estimate.
 #include <gtest/gtest.h>
 
+#include <opencv2/core.hpp>
+
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <map>
 
 #include "eval/lidar_odometry.h"
 #include "eval/trajectory_report.h"
 #include "io/trajectory_io.h"
 #include "runner/run_sequence.h"
+#include "core/error.h"
+#include "sim/ground_truth.h"
 #include "sim/presets.h"
 #include "sim/simulator.h"
 #include "testing/test_support.h"
@@ -18,38 +23,47 @@
 namespace dspslam {
 namespace {
 
-// One tiny simulated sequence shared by the tests of this file (generation takes seconds).
-const std::filesystem::path& TinySequence() {
+// Simulated sequences shared by the tests of this file (generation takes seconds): the tiny
+// preset, and the first seconds of the demo (pinhole) and fisheye presets.
+std::filesystem::path SimSequence(const std::string& preset, double duration_s = -1) {
   static testing::TempDir dir;
-  static const std::filesystem::path path = [] {
-    sim::SimOptions o = sim::MakePreset("tiny", 7);
-    o.threads = 2;
-    const std::filesystem::path out = dir.path() / "tiny";
-    sim::Simulator(o).Run(out);
-    return out;
-  }();
+  static std::map<std::string, std::filesystem::path> made;
+  const std::string key = preset + "_" + std::to_string(duration_s);
+  if (auto it = made.find(key); it != made.end()) return it->second;
+  sim::SimOptions o = sim::MakePreset(preset, preset == "tiny" ? 7 : 1);
+  if (duration_s > 0) o.duration_s = duration_s;
+  o.threads = 2;
+  const std::filesystem::path out = dir.path() / key;
+  sim::Simulator(o).Run(out);
+  return made[key] = out;
+}
+
+const std::filesystem::path& TinySequence() {
+  static const std::filesystem::path path = SimSequence("tiny");
   return path;
 }
 
-runner::RunOutput RunTiny(system::RunMode mode) {
-  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+runner::RunOutput RunOn(const std::filesystem::path& root, system::RunMode mode) {
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
   runner::RunOptions options;
   options.system.mode = mode;
-  options.realtime_speed = 1.0;
   return runner::RunSequence(*seq, seq->info().settings, options);
 }
 
-eval::TrajectoryReport Evaluate(const runner::RunOutput& out) {
-  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
-  return eval::EvaluateTrajectory(*seq->info().groundtruth, runner::TrackedTrajectory(out));
-}
+runner::RunOutput RunTiny(system::RunMode mode) { return RunOn(TinySequence(), mode); }
 
-// RMSE of the rotation error after aligning the first poses: the tiny route is straight, so an
-// alignment from positions alone leaves the roll about the path free.
-double RotationRmseDeg(const runner::RunOutput& out) {
-  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
-  const io::Trajectory& gt = *seq->info().groundtruth;
-  const io::Trajectory est = runner::TrackedTrajectory(out);
+// The tolerances: the bar for the demo presets is ATE ≤ 0.5 % of the path and rotation
+// ≤ 0.5°. The tiny preset's 416×128 images (f = 150 px against 700 px) are far coarser, so it
+// gets twice both margins.
+struct Bar {
+  double ate_fraction = 0.005;
+  double rotation_deg = 0.5;
+};
+constexpr Bar kTinyBar{0.01, 1.0};
+
+// RMSE of the rotation error after aligning the first poses: short routes are nearly straight,
+// so an alignment from positions alone leaves the roll about the path free.
+double RotationRmseDeg(const io::Trajectory& gt, const io::Trajectory& est) {
   std::map<int64_t, geometry::SE3> gt_at;
   for (const io::StampedPose& p : gt) gt_at[p.t_ns] = p.T_world_body;
   const geometry::SE3 T_gt_est = gt_at.at(est.front().t_ns) * est.front().T_world_body.Inverse();
@@ -62,26 +76,28 @@ double RotationRmseDeg(const runner::RunOutput& out) {
   return std::sqrt(sum_sq / est.size());
 }
 
-void ExpectAccurate(const runner::RunOutput& out, const char* what) {
-  // Frames before the first LiDAR scan (the sensors start 31 ms apart) cannot initialise.
+void ExpectAccurate(const std::filesystem::path& root, const runner::RunOutput& out,
+                    const char* what, const Bar& bar) {
+  // Frames before the first LiDAR scan (the sensors start apart) cannot initialise.
   EXPECT_LE(out.stats.frames_not_initialised, 2) << what;
   EXPECT_EQ(out.stats.frames_tracked + out.stats.frames_not_initialised, out.frames_total) << what;
   EXPECT_EQ(out.stats.frames_lost, 0) << what;
   EXPECT_EQ(out.stats.segments, 1) << what;
-  const eval::TrajectoryReport r = Evaluate(out);
-  const double rot = RotationRmseDeg(out);
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+  const io::Trajectory& gt = *seq->info().groundtruth;
+  const io::Trajectory est = runner::TrackedTrajectory(out);
+  const eval::TrajectoryReport r = eval::EvaluateTrajectory(gt, est);
+  const double rot = RotationRmseDeg(gt, est);
   std::printf("%s: %zu poses, path %.2f m, ATE %.4f m (%.3f %%), rotation RMSE %.3f deg\n",
               what, r.associated, r.gt_length_m, r.ate.translation_m.rmse,
               100 * r.ate.translation_m.rmse / r.gt_length_m, rot);
-  // The bar for the demo presets: ATE ≤ 0.5 % of the path, rotation ≤ 0.5°. The tiny
-  // preset's 416×128 images (f = 150 px) are far coarser, so it gets twice the ATE margin.
-  EXPECT_LE(r.ate.translation_m.rmse, 0.01 * r.gt_length_m) << what;
-  EXPECT_LE(rot, 0.5) << what;
+  EXPECT_LE(r.ate.translation_m.rmse, bar.ate_fraction * r.gt_length_m) << what;
+  EXPECT_LE(rot, bar.rotation_deg) << what;
 }
 
 TEST(RunSequence, SyncModeIsAccurateAndDeterministic) {
   const runner::RunOutput a = RunTiny(system::RunMode::kSync);
-  ExpectAccurate(a, "sync");
+  ExpectAccurate(TinySequence(), a, "sync", kTinyBar);
   const runner::RunOutput b = RunTiny(system::RunMode::kSync);
   const io::Trajectory ta = runner::TrackedTrajectory(a), tb = runner::TrackedTrajectory(b);
   ASSERT_EQ(ta.size(), tb.size());
@@ -91,15 +107,31 @@ TEST(RunSequence, SyncModeIsAccurateAndDeterministic) {
   EXPECT_EQ(a.stats.map_points, b.stats.map_points);
 }
 
-TEST(RunSequence, OfflineModeIsAccurate) { ExpectAccurate(RunTiny(system::RunMode::kOffline), "offline"); }
+TEST(RunSequence, OfflineModeIsAccurate) {
+  ExpectAccurate(TinySequence(), RunTiny(system::RunMode::kOffline), "offline", kTinyBar);
+}
 
 TEST(RunSequence, RealtimeModeIsAccurate) {
   const runner::RunOutput out = RunTiny(system::RunMode::kRealtime);
   EXPECT_EQ(out.stats.frames_dropped + out.stats.frames_tracked + out.stats.frames_not_initialised,
             out.frames_total);
   EXPECT_EQ(out.stats.frames_lost, 0);
-  const eval::TrajectoryReport r = Evaluate(out);
-  EXPECT_LE(r.ate.translation_m.rmse, 0.01 * r.gt_length_m);
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+  const eval::TrajectoryReport r =
+      eval::EvaluateTrajectory(*seq->info().groundtruth, runner::TrackedTrajectory(out));
+  EXPECT_LE(r.ate.translation_m.rmse, kTinyBar.ate_fraction * r.gt_length_m);
+}
+
+// The first 4 s of the demo (pinhole 1242×375) and fisheye (Kannala-Brandt 1024×768) presets,
+// offline: the bar.
+TEST(RunSequence, DemoPresetStartIsAccurate) {
+  const std::filesystem::path root = SimSequence("demo", 4.0);
+  ExpectAccurate(root, RunOn(root, system::RunMode::kOffline), "demo 4 s", Bar{});
+}
+
+TEST(RunSequence, FisheyePresetStartIsAccurate) {
+  const std::filesystem::path root = SimSequence("fisheye", 4.0);
+  ExpectAccurate(root, RunOn(root, system::RunMode::kOffline), "fisheye 4 s", Bar{});
 }
 
 TEST(RunSequence, WritesOutputs) {
@@ -112,6 +144,38 @@ TEST(RunSequence, WritesOutputs) {
   }
   EXPECT_EQ(io::ReadTrajectoryTum(dir.path() / "out" / "trajectory.tum").size(),
             static_cast<size_t>(out.stats.frames_tracked));
+}
+
+TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
+  testing::TempDir dir;
+  cv::Mat car(40, 60, CV_8U, cv::Scalar(0)), sign(40, 60, CV_8U, cv::Scalar(0)),
+      person(40, 60, CV_8U, cv::Scalar(0));
+  car(cv::Rect(5, 5, 10, 10)).setTo(1);
+  sign(cv::Rect(30, 5, 10, 10)).setTo(1);
+  person(cv::Rect(20, 20, 5, 15)).setTo(1);
+  auto det = [](const char* cls, const cv::Mat& m) {
+    return std::string("{\"class\":\"") + cls + "\",\"score\":0.9,\"mask\":{\"size\":[40,60]," +
+           "\"counts\":\"" + sim::RleToString(sim::EncodeRle(m)) + "\"}}";
+  };
+  const std::filesystem::path file = dir / "000003.json";
+  std::ofstream(file) << "{\"detections\":[" << det("car", car) << "," << det("sign", sign) << ","
+                      << det("pedestrian", person) << "]}";
+  const std::vector<std::string> classes = runner::RunOptions{}.movable_classes;
+  const cv::Mat mask = runner::LoadMovableMask(file, classes, 60, 40);
+  ASSERT_EQ(mask.size(), cv::Size(60, 40));
+  EXPECT_EQ(cv::countNonZero(mask), 100 + 75);  // the car and the pedestrian, not the sign
+  EXPECT_EQ(mask.at<uint8_t>(7, 7), 255);
+  EXPECT_EQ(mask.at<uint8_t>(7, 33), 0);
+  EXPECT_TRUE(runner::LoadMovableMask(dir / "missing.json", classes, 60, 40).empty());
+  try {
+    runner::LoadMovableMask(file, classes, 80, 40);
+    ADD_FAILURE() << "a size mismatch must throw";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("000003.json: mask.size"), std::string::npos) << e.what();
+  }
+  std::ofstream(dir / "bad.json") << "{\"detections\":[{\"class\":\"car\",\"mask\":{\"size\":[40,60],"
+                                  << "\"counts\":\"@@@\"}}]}";
+  EXPECT_THROW(runner::LoadMovableMask(dir / "bad.json", classes, 60, 40), core::InputError);
 }
 
 // The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~5 m forward.
