@@ -3,7 +3,8 @@
 // time per frame for both strategies, on simulator sequences (generated on the fly when no
 // folder is given). A plain program: one run of a sequence is the measurement.
 //
-//   bench_tracking [--sequence DIR | --preset demo|fisheye] [--seed N] [--runs offline,realtime,depth]
+//   bench_tracking [--sequence DIR | --preset demo|fisheye] [--seed N] [--runs
+//   offline,realtime,depth]
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -35,14 +36,16 @@ void Report(const char* name, const runner::RunOutput& out, const io::Sequence& 
   const core::Summary orb = core::Summarize(Stage(out, &tracking::StageTimes::orb_ms));
   const core::Summary depth = core::Summarize(Stage(out, &tracking::StageTimes::depth_ms));
   const core::Summary local = core::Summarize(Stage(out, &tracking::StageTimes::local_map_ms));
-  std::printf("%-22s frames %4d  tracked %4d  dropped %4d (%5.2f %%)  lost %d  segments %d  kf %d\n",
-              name, out.frames_total, out.stats.frames_tracked, out.stats.frames_dropped,
-              100.0 * out.stats.frames_dropped / std::max(1, out.frames_total),
-              out.stats.frames_lost, out.stats.segments, out.stats.keyframes_inserted);
-  std::printf("%-22s tracking ms: total median %.1f p95 %.1f max %.1f | orb %.1f depth %.2f "
-              "local map %.1f (medians) | %.1f frames/s wall\n",
-              "", total.median, total.p95, total.max, orb.median, depth.median, local.median,
-              out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0);
+  std::printf(
+      "%-22s frames %4d  tracked %4d  dropped %4d (%5.2f %%)  lost %d  segments %d  kf %d\n", name,
+      out.frames_total, out.stats.frames_tracked, out.stats.frames_dropped,
+      100.0 * out.stats.frames_dropped / std::max(1, out.frames_total), out.stats.frames_lost,
+      out.stats.segments, out.stats.keyframes_inserted);
+  std::printf(
+      "%-22s tracking ms: total median %.1f p95 %.1f max %.1f | orb %.1f depth %.2f "
+      "local map %.1f (medians) | %.1f frames/s wall\n",
+      "", total.median, total.p95, total.max, orb.median, depth.median, local.median,
+      out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0);
   if (seq.info().groundtruth && out.stats.frames_tracked >= 3) {
     const eval::TrajectoryReport r =
         eval::EvaluateTrajectory(*seq.info().groundtruth, runner::TrackedTrajectory(out));
@@ -67,10 +70,14 @@ int main(int argc, char** argv) {
   Args a;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--sequence") a.sequence = v;
-    else if (k == "--preset") a.preset = v;
-    else if (k == "--seed") a.seed = std::stoull(v);
-    else if (k == "--runs") a.runs = v;
+    if (k == "--sequence")
+      a.sequence = v;
+    else if (k == "--preset")
+      a.preset = v;
+    else if (k == "--seed")
+      a.seed = std::stoull(v);
+    else if (k == "--runs")
+      a.runs = v;
     else {
       std::fprintf(stderr, "unknown option %s\n", k.c_str());
       return 2;
@@ -102,20 +109,24 @@ int main(int argc, char** argv) {
     for (double hz : {10.0, 25.0}) {
       char name[64];
       std::snprintf(name, sizeof(name), "realtime %.0f Hz", hz);
-      Report(name, Run(*seq, system::RunMode::kRealtime, hz / fps, DepthStrategy::kRectifyKeypoints),
+      Report(name,
+             Run(*seq, system::RunMode::kRealtime, hz / fps, DepthStrategy::kRectifyKeypoints),
              *seq);
     }
   }
   if (has("depth")) {
     const runner::RunOutput rect =
         Run(*seq, system::RunMode::kSync, 1.0, DepthStrategy::kRectifyKeypoints);
-    const runner::RunOutput dist = Run(*seq, system::RunMode::kSync, 1.0, DepthStrategy::kDistortPoints);
+    const runner::RunOutput dist =
+        Run(*seq, system::RunMode::kSync, 1.0, DepthStrategy::kDistortPoints);
     Report("sync, rectify keypoints", rect, *seq);
     Report("sync, distort points", dist, *seq);
     const double mr = core::Summarize(Stage(rect, &tracking::StageTimes::depth_ms)).median;
     const double md = core::Summarize(Stage(dist, &tracking::StageTimes::depth_ms)).median;
-    std::printf("depth association per frame (median, incl. deskew): rectify %.2f ms, distort "
-                "%.2f ms, ratio distort/rectify %.2f\n", mr, md, md / mr);
+    std::printf(
+        "depth association per frame (median, incl. deskew): rectify %.2f ms, distort "
+        "%.2f ms, ratio distort/rectify %.2f\n",
+        mr, md, md / mr);
   }
   if (!temp.empty()) std::filesystem::remove_all(temp);
   return 0;

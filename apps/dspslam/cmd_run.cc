@@ -54,8 +54,10 @@ void Run(const RunArgs& args) {
   std::unique_ptr<io::Sequence> sequence = io::OpenSequence(root, so);
   const io::Settings settings = runner::ResolveSettings(*sequence, args.settings);
   if (!settings.lidar) {
-    spdlog::warn("{}: no LiDAR; metric depth for tracking comes from LiDAR, so expect "
-                 "initialisation to fail", root);
+    spdlog::warn(
+        "{}: no LiDAR; metric depth for tracking comes from LiDAR, so expect "
+        "initialisation to fail",
+        root);
   }
 
   runner::RunOptions options;
@@ -71,17 +73,11 @@ void Run(const RunArgs& args) {
   }
   options.system.tracking.virtual_fov_deg = args.virtual_fov_deg;
   options.max_frames = args.max_frames;
-  // Detections next to a generic sequence (the simulator writes them) mask movable objects.
   if (!args.movable_masks.empty()) {
     options.movable_masks_dir = args.movable_masks;
     if (!std::filesystem::is_directory(options.movable_masks_dir)) {
       core::ThrowInputError("--movable-masks " + args.movable_masks, "not a folder");
     }
-  } else if (!args.no_movable_masks && std::filesystem::is_directory(
-                                             std::filesystem::path(root) / "detections" / "2d")) {
-    options.movable_masks_dir = std::filesystem::path(root) / "detections" / "2d";
-  }
-  if (!options.movable_masks_dir.empty()) {
     spdlog::info("movable-object masks from {}", options.movable_masks_dir.string());
   }
   if (!(args.speed > 0)) core::ThrowInputError("--speed", "must be > 0");
@@ -99,8 +95,9 @@ void Run(const RunArgs& args) {
   std::printf("keyframes %d (inserted %d), map points %d, %.1f frames/s\n", s.keyframes,
               s.keyframes_inserted, s.map_points,
               out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0);
-  std::printf("wrote %s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,stats.json}\n",
-              args.out.c_str());
+  std::printf(
+      "wrote %s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,stats.json}\n",
+      args.out.c_str());
 }
 
 }  // namespace
@@ -109,14 +106,16 @@ void AddRunCommand(CLI::App& app) {
   auto args = std::make_shared<RunArgs>();
   CLI::App* cmd = app.add_subcommand("run", "Run SLAM on a sequence and write the results");
   cmd->add_option("--sequence", args->sequence, "generic sequence folder (dspslam sim writes one)");
-  cmd->add_option("--kitti-raw", args->kitti_raw, "KITTI raw drive folder (image_0N, velodyne_points)");
+  cmd->add_option("--kitti-raw", args->kitti_raw,
+                  "KITTI raw drive folder (image_0N, velodyne_points)");
   cmd->add_option("--kitti-odometry", args->kitti_odometry, "KITTI odometry sequence folder");
   cmd->add_option("--camera", args->camera, "KITTI camera index (default: raw 2, odometry 0)");
   cmd->add_option("--settings", args->settings,
                   "ORB-SLAM3 v1.0 settings file (replaces the sequence's calibration)");
   cmd->add_option("--out", args->out, "output folder");
-  cmd->add_option("--mode", args->mode, "offline (every frame, as fast as possible) or realtime "
-                                        "(frames at the sensor rate, dropped when tracking is late)")
+  cmd->add_option("--mode", args->mode,
+                  "offline (every frame, as fast as possible) or realtime "
+                  "(frames at the sensor rate, dropped when tracking is late)")
       ->capture_default_str();
   cmd->add_flag("--sync", args->sync, "run every stage inline in one thread (deterministic)");
   cmd->add_option("--max-frames", args->max_frames, "stop after this many frames");
@@ -129,11 +128,9 @@ void AddRunCommand(CLI::App& app) {
                   "horizontal field of view (degrees) of the virtual pinhole keypoints are "
                   "rectified into for LiDAR depth (0: automatic, see docs/slam.md)");
   cmd->add_option("--movable-masks", args->movable_masks,
-                  "folder of per-frame 2D detections (<frame>.json, COCO RLE masks); keypoints on "
-                  "cars, buses, motorcycles and pedestrians do not anchor tracking (default: the "
-                  "sequence's detections/2d when present)");
-  cmd->add_flag("--no-movable-masks", args->no_movable_masks,
-                "ignore detections: every keypoint may anchor tracking");
+                  "folder of per-frame 2D detections (<frame>.json, COCO RLE masks, e.g. a "
+                  "simulated sequence's detections/2d); keypoints on cars, buses, motorcycles "
+                  "and pedestrians do not anchor tracking");
   cmd->add_flag("--quiet", args->quiet, "no progress line");
   cmd->callback([args] { Run(*args); });
 }

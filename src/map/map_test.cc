@@ -61,7 +61,7 @@ TEST(Map, InsertKeyframeCreatesPointsAndObservations) {
   const std::optional<MapPoint> p3 = map.GetPoint(ids[3]);
   EXPECT_NEAR(p3->max_distance, Vec3(3, 0, 5).norm(), 1e-9);  // keypoint 3 is on level 0
   EXPECT_NEAR(p3->min_distance, Vec3(3, 0, 5).norm() / std::pow(1.2, 7), 1e-9);
-  const std::optional<MapPoint> p4 = map.GetPoint(ids[4]);   // level 1
+  const std::optional<MapPoint> p4 = map.GetPoint(ids[4]);  // level 1
   EXPECT_NEAR(p4->max_distance, Vec3(4, 0, 5).norm() * 1.2, 1e-9);
 }
 
@@ -99,8 +99,8 @@ TEST(Map, WindowHoldsFreeAndFixedKeyframesAndOutliersAreRemoved) {
   EXPECT_EQ(w.free_keyframes.size(), 2u);  // c and its best covisible
   EXPECT_TRUE(w.free_keyframes.count(c));
   EXPECT_EQ(w.fixed_keyframes.size(), 1u);
-  EXPECT_EQ(w.points.size(), 6u);           // the points c and b see
-  EXPECT_EQ(w.observations.size(), 15u);    // 3 points × 3 keyframes + 3 × 2
+  EXPECT_EQ(w.points.size(), 6u);         // the points c and b see
+  EXPECT_EQ(w.observations.size(), 15u);  // 3 points × 3 keyframes + 3 × 2
   map.ApplyWindow({}, {{ids[0], Vec3(9, 9, 9)}}, {{ids[1], c}, {ids[1], b}});
   EXPECT_NEAR(map.GetPoint(ids[0])->p_world.x(), 9, 1e-12);
   EXPECT_EQ(map.GetPoint(ids[1])->observations.size(), 1u);

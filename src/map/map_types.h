@@ -20,14 +20,14 @@ struct Keyframe {
   KeyframeId id = kNoId;
   int frame_index = 0;  ///< position of its camera frame in the input stream
   int64_t t_ns = 0;
-  int segment = 0;      ///< map segment (a new one starts after tracking is lost)
+  int segment = 0;  ///< map segment (a new one starts after tracking is lost)
   geometry::SE3 T_world_cam;
-  features::FeatureSet features;       ///< raw keypoints and descriptors
-  std::vector<double> depth;           ///< per keypoint: LiDAR camera-frame z, 0 when none
-  std::vector<double> depth_sigma;     ///< per keypoint, metres
-  std::vector<geometry::Vec3> bearing; ///< per keypoint: unit ray in the camera frame
-  std::vector<PointId> points;         ///< per keypoint: the map point it observes, or kNoId
-  std::vector<bool> movable;           ///< per keypoint: on a movable object's mask
+  features::FeatureSet features;        ///< raw keypoints and descriptors
+  std::vector<double> depth;            ///< per keypoint: LiDAR camera-frame z, 0 when none
+  std::vector<double> depth_sigma;      ///< per keypoint, metres
+  std::vector<geometry::Vec3> bearing;  ///< per keypoint: unit ray in the camera frame
+  std::vector<PointId> points;          ///< per keypoint: the map point it observes, or kNoId
+  std::vector<bool> movable;            ///< per keypoint: on a movable object's mask
 
   int size() const { return features.size(); }
 };
@@ -35,14 +35,14 @@ struct Keyframe {
 struct MapPoint {
   PointId id = kNoId;
   geometry::Vec3 p_world = geometry::Vec3::Zero();
-  cv::Mat descriptor;                        ///< 1 × 32 CV_8U, representative of its views
-  std::map<KeyframeId, int> observations;    ///< keyframe → keypoint index (ordered: deterministic)
-  KeyframeId reference = kNoId;              ///< keyframe that created it
-  int created_keyframes = 0;                 ///< keyframe count of the map at creation (culling age)
+  cv::Mat descriptor;                      ///< 1 × 32 CV_8U, representative of its views
+  std::map<KeyframeId, int> observations;  ///< keyframe → keypoint index (ordered: deterministic)
+  KeyframeId reference = kNoId;            ///< keyframe that created it
+  int created_keyframes = 0;               ///< keyframe count of the map at creation (culling age)
   geometry::Vec3 normal = geometry::Vec3::UnitZ();  ///< mean viewing direction (world)
-  double min_distance = 0, max_distance = 0;       ///< scale-invariance range
-  int visible = 1;                           ///< frames it should have been seen in
-  int found = 1;                             ///< frames it was matched in
+  double min_distance = 0, max_distance = 0;        ///< scale-invariance range
+  int visible = 1;                                  ///< frames it should have been seen in
+  int found = 1;                                    ///< frames it was matched in
   int segment = 0;
 
   double FoundRatio() const { return visible > 0 ? double(found) / visible : 0.0; }

@@ -107,8 +107,8 @@ int LocalMapper::CullRecentPoints(KeyframeId kf) {
     if (!p) continue;
     const int age = now - p->created_keyframes;
     const bool rarely_found = p->FoundRatio() < options_.cull_found_ratio;
-    const bool unseen = age >= 2 &&
-                        static_cast<int>(p->observations.size()) < options_.cull_min_observations;
+    const bool unseen =
+        age >= 2 && static_cast<int>(p->observations.size()) < options_.cull_min_observations;
     if (rarely_found || unseen) {
       map_->ErasePoint(id);
       ++culled;
@@ -166,8 +166,8 @@ int LocalMapper::Triangulate(KeyframeId kf_id) {
     auto allowed = [&](int i, int j) {
       return std::abs(plane_normal[i].dot(ray2[j])) < tolerance[j] && plane_normal[i].norm() > 0;
     };
-    for (const auto& [i, j] : features::MatchConstrained(kf->features, mine, nb->features, theirs,
-                                                         allowed, matcher)) {
+    for (const auto& [i, j] :
+         features::MatchConstrained(kf->features, mine, nb->features, theirs, allowed, matcher)) {
       const Vec3 d1 = T1.rotation() * kf->bearing[i];
       const Vec3 d2 = T2.rotation() * nb->bearing[j];
       if (d1.dot(d2) > cos_parallax) continue;
@@ -237,7 +237,8 @@ int LocalMapper::LocalBundleAdjustment(KeyframeId kf) {
   for (const optim::BaPoint& p : problem.points) positions[p.id] = p.p_world;
   std::vector<std::pair<PointId, KeyframeId>> outliers;
   for (const optim::BaObservation& o : problem.observations) {
-    if (!o.inlier) outliers.emplace_back(problem.points[o.point].id, problem.keyframes[o.keyframe].id);
+    if (!o.inlier)
+      outliers.emplace_back(problem.points[o.point].id, problem.keyframes[o.keyframe].id);
   }
   map_->ApplyWindow(poses, positions, outliers);
   return result.num_outliers;

@@ -7,9 +7,12 @@ namespace dspslam::system {
 
 const char* ToString(RunMode mode) {
   switch (mode) {
-    case RunMode::kOffline: return "offline";
-    case RunMode::kRealtime: return "realtime";
-    case RunMode::kSync: return "sync";
+    case RunMode::kOffline:
+      return "offline";
+    case RunMode::kRealtime:
+      return "realtime";
+    case RunMode::kSync:
+      return "sync";
   }
   return "?";
 }
@@ -119,7 +122,8 @@ std::vector<FrameRecord> System::Frames() const {
   for (const tracking::TrackResult& r : results_) {
     FrameRecord rec{r, r.T_world_cam};
     if (rec.has_pose() && r.reference != map::kNoId) {
-      if (auto T_world_ref = map_.ResolvePose(r.reference)) rec.T_world_cam = *T_world_ref * r.T_ref_cam;
+      if (auto T_world_ref = map_.ResolvePose(r.reference))
+        rec.T_world_cam = *T_world_ref * r.T_ref_cam;
     }
     out.push_back(std::move(rec));
   }
@@ -138,8 +142,12 @@ SystemStats System::Stats() const {
         ++s.frames_tracked;
         s.segments = std::max(s.segments, r.segment + 1);
         break;
-      case tracking::TrackingState::kLost: ++s.frames_lost; break;
-      case tracking::TrackingState::kNotInitialised: ++s.frames_not_initialised; break;
+      case tracking::TrackingState::kLost:
+        ++s.frames_lost;
+        break;
+      case tracking::TrackingState::kNotInitialised:
+        ++s.frames_not_initialised;
+        break;
     }
   }
   s.keyframes = map_.num_keyframes();

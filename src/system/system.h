@@ -31,10 +31,10 @@ const char* ToString(RunMode mode);
 std::optional<RunMode> ParseRunMode(const std::string& name);
 
 struct SystemOptions {
-  RunMode mode = RunMode::kOffline;        ///< see the file comment
-  tracking::TrackingOptions tracking;      ///< features, depth, tracking thresholds
-  mapping::MappingOptions mapping;         ///< local mapping and BA
-  int input_queue_capacity = 8;            ///< sensor events waiting for the tracker
+  RunMode mode = RunMode::kOffline;    ///< see the file comment
+  tracking::TrackingOptions tracking;  ///< features, depth, tracking thresholds
+  mapping::MappingOptions mapping;     ///< local mapping and BA
+  int input_queue_capacity = 8;        ///< sensor events waiting for the tracker
 
   void Check() const;
 };
@@ -51,9 +51,9 @@ struct FrameRecord {
 
 struct SystemStats {
   int frames_received = 0;
-  int frames_dropped = 0;   ///< realtime mode only
-  int frames_tracked = 0;   ///< state ok or new segment
-  int frames_lost = 0;      ///< state lost
+  int frames_dropped = 0;  ///< realtime mode only
+  int frames_tracked = 0;  ///< state ok or new segment
+  int frames_lost = 0;     ///< state lost
   int frames_not_initialised = 0;
   int segments = 0;
   int keyframes = 0, keyframes_inserted = 0, map_points = 0;

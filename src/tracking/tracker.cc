@@ -18,10 +18,14 @@ using map::PointId;
 
 const char* ToString(TrackingState state) {
   switch (state) {
-    case TrackingState::kNotInitialised: return "not_initialised";
-    case TrackingState::kOk: return "ok";
-    case TrackingState::kNewSegment: return "new_segment";
-    case TrackingState::kLost: return "lost";
+    case TrackingState::kNotInitialised:
+      return "not_initialised";
+    case TrackingState::kOk:
+      return "ok";
+    case TrackingState::kNewSegment:
+      return "new_segment";
+    case TrackingState::kLost:
+      return "lost";
   }
   return "?";
 }
@@ -30,11 +34,11 @@ struct Tracker::FrameData {
   int index = 0;
   int64_t t_ns = 0;
   features::FeatureSet features;
-  std::vector<Vec3> bearing;       // unit ray per keypoint (zero when the model has none)
+  std::vector<Vec3> bearing;  // unit ray per keypoint (zero when the model has none)
   std::vector<lidar::KeypointDepth> depth;
   std::vector<bool> movable;
-  std::vector<PointId> points;     // matched map point, or kNoId
-  std::vector<Vec3> p_world;       // matched position (map point or last frame's depth point)
+  std::vector<PointId> points;  // matched map point, or kNoId
+  std::vector<Vec3> p_world;    // matched position (map point or last frame's depth point)
   std::vector<bool> matched;
   SE3 T_world_cam;
   std::optional<features::FeatureGrid> grid;
@@ -55,8 +59,8 @@ struct Tracker::FrameData {
 static std::shared_ptr<const camera::VirtualPinhole> MakeVirtual(
     std::shared_ptr<const camera::CameraModel> camera, double fov_deg) {
   if (fov_deg <= 0) return std::make_shared<camera::VirtualPinhole>(camera);
-  return std::make_shared<camera::VirtualPinhole>(camera::VirtualPinhole::ForFieldOfView(
-      camera, fov_deg, camera->width(), camera->height()));
+  return std::make_shared<camera::VirtualPinhole>(
+      camera::VirtualPinhole::ForFieldOfView(camera, fov_deg, camera->width(), camera->height()));
 }
 
 Tracker::Tracker(std::shared_ptr<const camera::CameraModel> camera,
@@ -252,8 +256,7 @@ int Tracker::TrackLastFrame(FrameData* f, const SE3& predicted) {
                          Vec2::Constant(std::numeric_limits<double>::quiet_NaN()));
   for (int i = 0; i < last_.features.size(); ++i) {
     if (!last_.has_position[i]) continue;
-    if (auto uv = camera_->Project(T_cam_world * last_.p_world[i]);
-        uv && camera_->InImage(*uv)) {
+    if (auto uv = camera_->Project(T_cam_world * last_.p_world[i]); uv && camera_->InImage(*uv)) {
       pred[i] = *uv;
     }
   }
@@ -357,9 +360,9 @@ int Tracker::TrackLocalMap(FrameData* f) {
   }
   std::vector<bool> taken(f->size());
   for (int i = 0; i < f->size(); ++i) taken[i] = f->matched[i] || f->movable[i];
-  const std::vector<int> m = features::MatchByProjection(
-      f->features, *f->grid, extractor_, projected, options_.local_radius_px, options_.matcher,
-      &taken);
+  const std::vector<int> m =
+      features::MatchByProjection(f->features, *f->grid, extractor_, projected,
+                                  options_.local_radius_px, options_.matcher, &taken);
   for (size_t k = 0; k < m.size(); ++k) {
     if (m[k] < 0) continue;
     f->matched[m[k]] = true;
@@ -400,8 +403,8 @@ bool Tracker::NeedKeyframe(const FrameData& f, bool mapper_idle) const {
   const bool c1a = frames_since_keyframe_ >= options_.keyframe_max_frames;
   const bool c1b = mapper_idle;
   const bool c1c = tracked < 0.25 * ref_tracked || need_close;
-  const bool c2 = (tracked < options_.keyframe_track_ratio * ref_tracked || need_close) &&
-                  tracked > 15;
+  const bool c2 =
+      (tracked < options_.keyframe_track_ratio * ref_tracked || need_close) && tracked > 15;
   return (c1a || c1b || c1c) && (c2 || c1a);
 }
 

@@ -25,8 +25,8 @@ namespace dspslam::tracking {
 struct FrameInput {
   int index = 0;
   int64_t t_ns = 0;
-  cv::Mat image;          ///< 8-bit grey or BGR
-  cv::Mat movable_mask;   ///< optional CV_8U, non-zero on objects of movable classes
+  cv::Mat image;         ///< 8-bit grey or BGR
+  cv::Mat movable_mask;  ///< optional CV_8U, non-zero on objects of movable classes
 };
 
 enum class TrackingState {
@@ -60,8 +60,7 @@ class Tracker {
  public:
   /// `map` must outlive the tracker. Throws std::invalid_argument when options fail Check().
   Tracker(std::shared_ptr<const camera::CameraModel> camera,
-          std::optional<lidar::LidarOptions> lidar, const TrackingOptions& options,
-          map::Map* map);
+          std::optional<lidar::LidarOptions> lidar, const TrackingOptions& options, map::Map* map);
 
   /// LiDAR scans, in arrival order (LiDAR clock).
   void AddScan(lidar::LidarScan scan);
@@ -79,8 +78,8 @@ class Tracker {
     int64_t t_ns = 0;
     geometry::SE3 T_world_cam;
     features::FeatureSet features;
-    std::vector<geometry::Vec3> p_world;   // per keypoint: matched map point or depth point
-    std::vector<map::PointId> points;      // per keypoint: map point id or kNoId
+    std::vector<geometry::Vec3> p_world;  // per keypoint: matched map point or depth point
+    std::vector<map::PointId> points;     // per keypoint: map point id or kNoId
     std::vector<bool> has_position;
   };
 
@@ -105,11 +104,11 @@ class Tracker {
 
   int segment_ = -1;
   LastFrame last_;
-  lidar::CameraMotion motion_;   // body twist per second from the last two tracked frames
-  bool motion_known_ = false;    // motion_ was estimated (not the initial zero)
-  bool provisional_ = false;     // the segment's map was made from LiDAR points not deskewed
+  lidar::CameraMotion motion_;  // body twist per second from the last two tracked frames
+  bool motion_known_ = false;   // motion_ was estimated (not the initial zero)
+  bool provisional_ = false;    // the segment's map was made from LiDAR points not deskewed
   map::KeyframeId reference_ = map::kNoId;
-  int reference_tracked_ = 0;    // tracked points of the reference keyframe when inserted
+  int reference_tracked_ = 0;  // tracked points of the reference keyframe when inserted
   int last_keyframe_frame_ = 0;
   int frames_since_keyframe_ = 0;
 };

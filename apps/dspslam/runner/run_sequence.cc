@@ -49,14 +49,15 @@ cv::Mat LoadMovableMask(const std::filesystem::path& file, const std::vector<std
     if (!d.contains("mask")) continue;
     const nlohmann::json& m = d["mask"];
     if (!m.contains("size") || !m.contains("counts") || !m["counts"].is_string()) {
-      core::ThrowInputError(file.string() + ": mask", "expected {\"size\": [h, w], \"counts\": \"...\"}");
+      core::ThrowInputError(file.string() + ": mask",
+                            "expected {\"size\": [h, w], \"counts\": \"...\"}");
     }
     const int h = m["size"][0].get<int>(), w = m["size"][1].get<int>();
     if (h != height || w != width) {
       core::ThrowInputError(file.string() + ": mask.size",
                             "[" + std::to_string(h) + ", " + std::to_string(w) +
-                                "] differs from the image size [" + std::to_string(height) +
-                                ", " + std::to_string(width) + "]");
+                                "] differs from the image size [" + std::to_string(height) + ", " +
+                                std::to_string(width) + "]");
     }
     const std::optional<sim::Rle> rle = sim::RleFromString(m["counts"].get<std::string>(), h, w);
     if (!rle) core::ThrowInputError(file.string() + ": mask.counts", "malformed COCO RLE");
@@ -88,8 +89,9 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   auto wait_until = [&](int64_t t_ns) {
     if (!realtime) return;
     if (!t_first) t_first = t_ns;
-    const auto due = wall_start + std::chrono::nanoseconds(static_cast<int64_t>(
-                                      (t_ns - *t_first) / options.realtime_speed));
+    const auto due =
+        wall_start +
+        std::chrono::nanoseconds(static_cast<int64_t>((t_ns - *t_first) / options.realtime_speed));
     std::this_thread::sleep_until(due);
   };
   sys.Start();
@@ -97,8 +99,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   // A frame is handed over only after the scans that may cover its time: a scan stamped up to
   // half a sweep after the image can hold the points measured at the image time (a real sensor
   // delivers a sweep at its end, too). Everything else goes in stream order.
-  const int64_t lookahead_ns =
-      settings.lidar ? std::llround(0.5e9 / settings.lidar->rate_hz) : 0;
+  const int64_t lookahead_ns = settings.lidar ? std::llround(0.5e9 / settings.lidar->rate_hz) : 0;
   std::optional<io::CameraFrame> pending;
   auto hand_over_frame = [&] {
     tracking::FrameInput input;
@@ -108,16 +109,16 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     if (!options.movable_masks_dir.empty()) {
       char name[32];
       std::snprintf(name, sizeof(name), "%06d.json", input.index);
-      input.movable_mask = LoadMovableMask(options.movable_masks_dir / name,
-                                           options.movable_classes, input.image.cols,
-                                           input.image.rows);
+      input.movable_mask =
+          LoadMovableMask(options.movable_masks_dir / name, options.movable_classes,
+                          input.image.cols, input.image.rows);
     }
     pending.reset();
     sys.AddFrame(std::move(input));
     ++fed;
     if (options.progress && fed % 10 == 0) {
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start)
-                           .count();
+      const double s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
       options.progress(sys.frames_done(), total, s);
     }
   };
@@ -138,8 +139,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   }
   if (pending && fed < total) hand_over_frame();
   sys.Stop();
-  out.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   if (options.progress) options.progress(sys.frames_done(), total, out.wall_s);
   out.frames_total = fed;
   out.frames = sys.Frames();
@@ -162,8 +162,8 @@ namespace {
 
 nlohmann::ordered_json SummaryJson(const std::vector<double>& values) {
   const core::Summary s = core::Summarize(values);
-  return {{"count", s.count}, {"mean", s.mean}, {"std", s.stddev}, {"median", s.median},
-          {"p95", s.p95},     {"max", s.max}};
+  return {{"count", s.count},   {"mean", s.mean}, {"std", s.stddev},
+          {"median", s.median}, {"p95", s.p95},   {"max", s.max}};
 }
 
 nlohmann::ordered_json StatsJson(const RunOutput& out) {
@@ -203,9 +203,12 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
   j["map_points"] = s.map_points;
   j["wall_s"] = out.wall_s;
   j["fps"] = out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0;
-  j["tracking_ms"] = {{"orb", SummaryJson(orb)},         {"depth", SummaryJson(depth)},
-                      {"motion_model", SummaryJson(motion)}, {"local_map", SummaryJson(local)},
-                      {"keyframe", SummaryJson(kf)},     {"total", SummaryJson(total)}};
+  j["tracking_ms"] = {{"orb", SummaryJson(orb)},
+                      {"depth", SummaryJson(depth)},
+                      {"motion_model", SummaryJson(motion)},
+                      {"local_map", SummaryJson(local)},
+                      {"keyframe", SummaryJson(kf)},
+                      {"total", SummaryJson(total)}};
   j["mapping_ms"] = {{"cull_points", SummaryJson(m_cull)},
                      {"triangulate", SummaryJson(m_tri)},
                      {"local_ba", SummaryJson(m_ba)},

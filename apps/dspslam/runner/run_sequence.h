@@ -23,8 +23,8 @@ struct RunOptions {
   /// map (TrackingOptions::ignore_movable). Empty: no masks.
   std::filesystem::path movable_masks_dir;
   /// Classes whose masks count as movable.
-  std::vector<std::string> movable_classes = {"car", "bus", "truck", "motorcycle", "bicycle",
-                                              "pedestrian", "person"};
+  std::vector<std::string> movable_classes = {"car",     "bus",        "truck", "motorcycle",
+                                              "bicycle", "pedestrian", "person"};
   /// Called about every 10 frames and at the end with (frames done, frames total).
   std::function<void(int, int, double)> progress;
 };
@@ -35,8 +35,8 @@ struct RunOutput {
   std::vector<mapping::MappingTimes> mapping;
   std::vector<map::Keyframe> keyframes;
   std::vector<map::MapPoint> points;
-  double wall_s = 0;        ///< from the first event to the end of Stop()
-  int frames_total = 0;     ///< camera frames fed (including dropped ones)
+  double wall_s = 0;     ///< from the first event to the end of Stop()
+  int frames_total = 0;  ///< camera frames fed (including dropped ones)
   std::string mode;
 };
 

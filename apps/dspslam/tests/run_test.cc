@@ -10,11 +10,11 @@
 #include <fstream>
 #include <map>
 
+#include "core/error.h"
 #include "eval/lidar_odometry.h"
 #include "eval/trajectory_report.h"
 #include "io/trajectory_io.h"
 #include "runner/run_sequence.h"
-#include "core/error.h"
 #include "sim/ground_truth.h"
 #include "sim/presets.h"
 #include "sim/simulator.h"
@@ -69,8 +69,8 @@ double RotationRmseDeg(const io::Trajectory& gt, const io::Trajectory& est) {
   const geometry::SE3 T_gt_est = gt_at.at(est.front().t_ns) * est.front().T_world_body.Inverse();
   double sum_sq = 0;
   for (const io::StampedPose& p : est) {
-    const geometry::Mat3 R = gt_at.at(p.t_ns).rotation().transpose() *
-                             (T_gt_est * p.T_world_body).rotation();
+    const geometry::Mat3 R =
+        gt_at.at(p.t_ns).rotation().transpose() * (T_gt_est * p.T_world_body).rotation();
     sum_sq += std::pow(geometry::RotationAngle(R) * 180 / M_PI, 2);
   }
   return std::sqrt(sum_sq / est.size());
@@ -88,8 +88,8 @@ void ExpectAccurate(const std::filesystem::path& root, const runner::RunOutput& 
   const io::Trajectory est = runner::TrackedTrajectory(out);
   const eval::TrajectoryReport r = eval::EvaluateTrajectory(gt, est);
   const double rot = RotationRmseDeg(gt, est);
-  std::printf("%s: %zu poses, path %.2f m, ATE %.4f m (%.3f %%), rotation RMSE %.3f deg\n",
-              what, r.associated, r.gt_length_m, r.ate.translation_m.rmse,
+  std::printf("%s: %zu poses, path %.2f m, ATE %.4f m (%.3f %%), rotation RMSE %.3f deg\n", what,
+              r.associated, r.gt_length_m, r.ate.translation_m.rmse,
               100 * r.ate.translation_m.rmse / r.gt_length_m, rot);
   EXPECT_LE(r.ate.translation_m.rmse, bar.ate_fraction * r.gt_length_m) << what;
   EXPECT_LE(rot, bar.rotation_deg) << what;
@@ -138,8 +138,8 @@ TEST(RunSequence, WritesOutputs) {
   const runner::RunOutput out = RunTiny(system::RunMode::kSync);
   testing::TempDir dir;
   runner::WriteRunOutputs(out, dir.path() / "out");
-  for (const char* f : {"trajectory.tum", "trajectory.kitti", "keyframes.tum", "map_points.ply",
-                        "stats.json"}) {
+  for (const char* f :
+       {"trajectory.tum", "trajectory.kitti", "keyframes.tum", "map_points.ply", "stats.json"}) {
     EXPECT_TRUE(std::filesystem::exists(dir.path() / "out" / f)) << f;
   }
   EXPECT_EQ(io::ReadTrajectoryTum(dir.path() / "out" / "trajectory.tum").size(),
@@ -173,8 +173,9 @@ TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
   } catch (const core::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("000003.json: mask.size"), std::string::npos) << e.what();
   }
-  std::ofstream(dir / "bad.json") << "{\"detections\":[{\"class\":\"car\",\"mask\":{\"size\":[40,60],"
-                                  << "\"counts\":\"@@@\"}}]}";
+  std::ofstream(dir / "bad.json")
+      << "{\"detections\":[{\"class\":\"car\",\"mask\":{\"size\":[40,60],"
+      << "\"counts\":\"@@@\"}}]}";
   EXPECT_THROW(runner::LoadMovableMask(dir / "bad.json", classes, 60, 40), core::InputError);
 }
 
@@ -198,14 +199,14 @@ TEST(RunSequence, KittiRawMatchesLidarOdometry) {
   const std::vector<geometry::SE3> T_l0_lk = eval::LidarOdometry(scans, {});
   const geometry::SE3 T_cam_lidar = seq->info().settings.lidar->T_cam_lidar;
   std::vector<geometry::SE3> lidar_cam, slam_cam;
-  for (const geometry::SE3& T : T_l0_lk) lidar_cam.push_back(T_cam_lidar * T * T_cam_lidar.Inverse());
+  for (const geometry::SE3& T : T_l0_lk)
+    lidar_cam.push_back(T_cam_lidar * T * T_cam_lidar.Inverse());
   const io::Trajectory traj = runner::TrackedTrajectory(out);
   ASSERT_EQ(traj.size(), lidar_cam.size());
   const geometry::SE3 T_c0_world = traj.front().T_world_body.Inverse();
   for (const io::StampedPose& p : traj) slam_cam.push_back(T_c0_world * p.T_world_body);
   const double slam_length = eval::PathLength(slam_cam), lidar_length = eval::PathLength(lidar_cam);
-  const double end_error =
-      (slam_cam.back().translation() - lidar_cam.back().translation()).norm();
+  const double end_error = (slam_cam.back().translation() - lidar_cam.back().translation()).norm();
   std::printf("KITTI raw: SLAM path %.3f m, LiDAR ICP path %.3f m, end point difference %.3f m\n",
               slam_length, lidar_length, end_error);
   std::printf("  SLAM end (%.3f %.3f %.3f), ICP end (%.3f %.3f %.3f) [camera frame of frame 0]\n",
