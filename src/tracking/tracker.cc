@@ -138,9 +138,11 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   f.t_ns = input.t_ns;
   ExtractAndAssociate(input, &f, &r);
 
-  // Motion model: constant body twist since the last tracked frame.
-  const double dt = last_.valid ? (input.t_ns - last_.t_ns) * 1e-9 : 0.0;
-  const SE3 predicted = last_.valid ? last_.T_world_cam * motion_.Relative(dt) : SE3();
+  // Motion model: constant body twist since the last frame with a pose (tracked, or predicted
+  // while lost), so a new segment starts where the vehicle should be.
+  const bool has_pose = segment_ >= 0;
+  const double dt = has_pose ? (input.t_ns - last_.t_ns) * 1e-9 : 0.0;
+  const SE3 predicted = has_pose ? last_.T_world_cam * motion_.Relative(dt) : SE3();
 
   if (segment_ < 0 || !last_.valid) {
     // First map, or still lost: start a segment where the motion model puts the camera.
@@ -150,6 +152,8 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
     } else {
       r.state = was_lost ? TrackingState::kLost : TrackingState::kNotInitialised;
       r.T_world_cam = predicted;
+      last_.T_world_cam = predicted;
+      last_.t_ns = input.t_ns;
     }
     r.times.total_ms = total.ElapsedMs();
     return r;
@@ -173,7 +177,6 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
       r.state = TrackingState::kLost;
       r.T_world_cam = predicted;
       // Keep predicting from the motion model so the next segment starts near the truth.
-      last_.valid = false;
       last_.T_world_cam = predicted;
       last_.t_ns = input.t_ns;
     }

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 
+#include "camera/camera_model.h"
 #include "core/error.h"
 #include "eval/lidar_odometry.h"
 #include "eval/trajectory_report.h"
@@ -144,6 +145,60 @@ TEST(RunSequence, WritesOutputs) {
   }
   EXPECT_EQ(io::ReadTrajectoryTum(dir.path() / "out" / "trajectory.tum").size(),
             static_cast<size_t>(out.stats.frames_tracked));
+}
+
+// Blank frames (a covered lens) lose tracking: the frames are reported lost and a new map segment
+// starts when images come back, placed by the motion model, instead of the run failing.
+TEST(RunSequence, LostTrackingStartsANewSegment) {
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+  system::SystemOptions options;
+  options.mode = system::RunMode::kSync;
+  system::System sys(camera::MakeCamera(seq->info().settings.camera), seq->info().settings.lidar,
+                     options);
+  const int64_t offset_ns = std::llround(seq->info().settings.lidar->time_offset_s * 1e9);
+  std::optional<io::CameraFrame> pending;  // frames wait for the scan that covers them
+  auto feed = [&] {
+    tracking::FrameInput in{pending->index, pending->t_ns, pending->image, {}};
+    if (in.index >= 20 && in.index < 25)
+      in.image = cv::Mat::zeros(in.image.size(), in.image.type());
+    sys.AddFrame(std::move(in));
+    pending.reset();
+  };
+  while (std::optional<io::SensorEvent> e = seq->Next()) {
+    if (auto* scan = std::get_if<lidar::LidarScan>(&*e)) {
+      if (pending && scan->t_ns + offset_ns > pending->t_ns + 50'000'000) feed();
+      sys.AddScan(std::move(*scan));
+    } else {
+      if (pending) feed();
+      pending = std::get<io::CameraFrame>(*e);
+    }
+  }
+  if (pending) feed();
+  sys.Stop();
+  const std::vector<system::FrameRecord> frames = sys.Frames();
+  ASSERT_EQ(frames.size(), 50u);
+  for (int i = 20; i < 25; ++i) {
+    EXPECT_EQ(frames[i].track.state, tracking::TrackingState::kLost) << i;
+  }
+  // A segment needs 100 keypoints with depth; the first frames back may have fewer.
+  int restart = 25;
+  while (restart < 30 && frames[restart].track.state == tracking::TrackingState::kLost) ++restart;
+  ASSERT_LT(restart, 30);
+  EXPECT_EQ(frames[restart].track.state, tracking::TrackingState::kNewSegment);
+  EXPECT_EQ(frames[restart].track.segment, 1);
+  EXPECT_EQ(sys.Stats().segments, 2);
+  for (int i = restart + 1; i < 50; ++i) {
+    EXPECT_EQ(frames[i].track.state, tracking::TrackingState::kOk) << i;
+  }
+  // The new segment starts where constant velocity over the 0.2 s gap puts it: at 7.5 m/s on a
+  // straight street, within a few tens of centimetres of where the old segment would have been.
+  const io::Trajectory& gt = *seq->info().groundtruth;
+  const geometry::SE3 T_gt_est = gt[1].T_world_body * frames[1].T_world_cam.Inverse();
+  const double jump =
+      ((T_gt_est * frames[49].T_world_cam).translation() - gt[49].T_world_body.translation())
+          .norm();
+  std::printf("lost for 5 frames: end point off by %.3f m after the new segment\n", jump);
+  EXPECT_LT(jump, 0.5);
 }
 
 TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
