@@ -29,4 +29,13 @@ if(DSPSLAM_BUILD_TESTS)
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     DISCOVERY_TIMEOUT 60
     PROPERTIES ENVIRONMENT "DSPSLAM_SHARED_DATA=${DSPSLAM_SHARED_DATA_DIR};DSPSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
+  # The classical LiDAR detector measured on simulated sequences (detect may not use sim).
+  add_executable(dspslam_detect_eval_test tests/detect_eval_test.cc)
+  target_link_libraries(dspslam_detect_eval_test PRIVATE dspslam_detect dspslam_sim dspslam_io
+                        dspslam_testing nlohmann_json::nlohmann_json GTest::gtest_main)
+  gtest_discover_tests(dspslam_detect_eval_test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "DSPSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()

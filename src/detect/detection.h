@@ -33,7 +33,13 @@ struct Detection3D {
 
   /// True when a LiDAR-frame point lies inside the box grown by `margin` metres on every side.
   bool Contains(const geometry::Vec3& p_lidar, double margin = 0.0) const;
+  /// The four footprint corners (x, y in the LiDAR frame), counter-clockwise seen from above.
+  std::vector<geometry::Vec2> FootprintCorners() const;
 };
+
+/// Intersection over union of two boxes' footprints seen from above (bird's eye view), in
+/// [0, 1]; 0 when either footprint is empty.
+double BevIoU(const Detection3D& a, const Detection3D& b);
 
 struct FrameDetections {
   int frame_index = 0;

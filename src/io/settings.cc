@@ -1,5 +1,6 @@
 #include "io/settings.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <sstream>
@@ -177,6 +178,165 @@ std::optional<lidar::LidarOptions> ParseLidar(YamlFile& y) {
   return l;
 }
 
+// 0 or 1 (ORB-SLAM3 style flags, like Camera.RGB).
+std::optional<bool> Flag(YamlFile& y, const std::string& key) {
+  const auto v = y.Int(key);
+  if (!v) return std::nullopt;
+  if (*v != 0 && *v != 1) y.Fail(key, "got " + std::to_string(*v) + ", expected 0 or 1");
+  return *v == 1;
+}
+
+// Class names of an Objects.classes value: separated by spaces or commas.
+std::vector<std::string> SplitClassList(const std::string& text) {
+  std::vector<std::string> names;
+  std::string current;
+  for (char ch : text + " ") {
+    if (ch == ' ' || ch == ',' || ch == '\t') {
+      if (!current.empty()) names.push_back(current);
+      current.clear();
+    } else {
+      current += ch;
+    }
+  }
+  return names;
+}
+
+void ParseClass(YamlFile& y, objects::ClassOptions& c, bool built_in) {
+  const std::string p = "Class." + c.name + ".";
+  const std::string custom =
+      " (class '" + c.name + "' is not built in, so its block must give decoder, length, width)";
+  if (auto v = y.String(p + "decoder")) {
+    if (v->empty()) y.Fail(p + "decoder", "got \"\", expected a decoder file path");
+    c.decoder = *v;
+  } else if (!built_in) {
+    y.FailMissing(p + "decoder", "the class's decoder file" + custom);
+  }
+  auto unit = [&](const char* field, double& out) {
+    if (auto v = y.Double(p + field)) {
+      if (!(*v >= 0.0 && *v <= 1.0)) y.Fail(p + field, Got(*v) + ", expected a score in [0, 1]");
+      out = *v;
+    }
+  };
+  unit("tau_2d", c.tau_2d);
+  unit("tau_3d", c.tau_3d);
+  if (auto v = y.Double(p + "point_ratio")) {
+    if (!(*v > 0.0 && *v <= 1.0))
+      y.Fail(p + "point_ratio", Got(*v) + ", expected a ratio in (0, 1]");
+    c.point_ratio = *v;
+  }
+  auto length = [&](const char* field, double& out, const char* meaning) {
+    const std::string key = p + field;
+    if (auto v = y.Double(key)) {
+      RequirePositive(y, key, *v);
+      out = *v;
+    } else if (!built_in) {
+      y.FailMissing(key, std::string(meaning) + custom);
+    }
+  };
+  length("length", c.length_m, "the class's mean footprint length (m)");
+  length("width", c.width_m, "the class's mean footprint width (m)");
+  if (auto v = y.Int(p + "min_points_associate")) {
+    if (*v < 0)
+      y.Fail(p + "min_points_associate",
+             "got " + std::to_string(*v) + ", expected an integer >= 0");
+    c.min_points_associate = *v;
+  }
+  if (auto v = y.Int(p + "min_points_create")) {
+    if (*v < c.min_points_associate) {
+      y.Fail(p + "min_points_create", "got " + std::to_string(*v) +
+                                          ", expected an integer >= min_points_associate (" +
+                                          std::to_string(c.min_points_associate) + ")");
+    }
+    c.min_points_create = *v;
+  }
+  auto weight = [&](const char* field, std::optional<double>& out) {
+    if (auto v = y.Double(p + field)) {
+      if (!(*v >= 0.0)) y.Fail(p + field, Got(*v) + ", expected a weight >= 0");
+      out = *v;
+    }
+  };
+  weight("k_render", c.k_render);
+  weight("k_surface", c.k_surface);
+  weight("k_code", c.k_code);
+}
+
+std::optional<objects::ObjectsOptions> ParseObjects(YamlFile& y) {
+  if (!y.HasPrefix("Objects.") && !y.HasPrefix("Class.")) return std::nullopt;
+  objects::ObjectsOptions o;
+  if (auto v = Flag(y, "Objects.enabled")) o.enabled = *v;
+  if (auto v = y.String("Objects.decoder_dir")) o.decoder_dir = *v;
+  if (auto v = y.String("Objects.matching")) {
+    const auto mode = objects::ParseMatchingMode(*v);
+    if (!mode)
+      y.Fail("Objects.matching",
+             "got \"" + *v + "\", expected \"global_greedy\" or \"per_box_best\"");
+    o.matching = *mode;
+  }
+  if (auto v = y.String("Objects.association")) {
+    const auto mode = objects::ParseAssociationMode(*v);
+    if (!mode)
+      y.Fail("Objects.association",
+             "got \"" + *v + "\", expected \"class_radius\" or \"fixed_radius\"");
+    o.association = *mode;
+  }
+  if (auto v = y.Double("Objects.fixed_radius")) {
+    RequirePositive(y, "Objects.fixed_radius", *v);
+    o.fixed_radius_m = *v;
+  }
+  if (auto v = Flag(y, "Objects.second_pass")) o.second_pass = *v;
+
+  // The Class.<name>.* blocks, in file order.
+  std::vector<std::string> blocks;
+  for (const auto& key : y.keys()) {
+    if (key.rfind("Class.", 0) != 0) continue;
+    const auto dot = key.find('.', 6);
+    const std::string name = key.substr(6, dot == std::string::npos ? std::string::npos : dot - 6);
+    if (dot == std::string::npos || dot + 1 == key.size() || !objects::IsValidClassName(name)) {
+      y.Fail(key, "expected Class.<name>.<field> with a class name of letters, digits or '_'");
+    }
+    if (std::find(blocks.begin(), blocks.end(), name) == blocks.end()) blocks.push_back(name);
+  }
+
+  // Which classes: Objects.classes when given, else the built-in ones plus every other block.
+  std::vector<std::string> names;
+  const std::string list_key = "Objects.classes";
+  if (auto v = y.String(list_key)) {
+    names = SplitClassList(*v);
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (!objects::IsValidClassName(names[i])) {
+        y.Fail(list_key, "got class name \"" + names[i] + "\", expected letters, digits or '_'");
+      }
+      if (std::find(names.begin(), names.begin() + i, names[i]) != names.begin() + i) {
+        y.Fail(list_key, "class \"" + names[i] + "\" is listed twice");
+      }
+    }
+  } else {
+    for (const auto& c : objects::ObjectsOptions::DefaultClasses()) names.push_back(c.name);
+    for (const auto& b : blocks) {
+      if (std::find(names.begin(), names.end(), b) == names.end()) names.push_back(b);
+    }
+  }
+  if (o.enabled && names.empty()) {
+    y.Fail(list_key, "got no class, expected at least one while Objects.enabled is 1");
+  }
+  for (const auto& b : blocks) {
+    if (std::find(names.begin(), names.end(), b) == names.end()) {
+      y.Fail("Class." + b, "class '" + b + "' has a block but is not listed in " + list_key);
+    }
+  }
+
+  o.classes.clear();
+  for (const auto& name : names) {
+    auto built_in = objects::ObjectsOptions::DefaultClass(name);
+    objects::ClassOptions c = built_in.value_or(objects::ClassOptions{});
+    c.name = name;
+    ParseClass(y, c, built_in.has_value());
+    o.classes.push_back(std::move(c));
+  }
+  CheckOptions(o, y.file());
+  return o;
+}
+
 }  // namespace
 
 Settings ParseSettings(YamlFile& yaml) {
@@ -186,7 +346,7 @@ Settings ParseSettings(YamlFile& yaml) {
   ParseCamera(yaml, s.camera);
   ParseOrb(yaml, s.orb);
   s.lidar = ParseLidar(yaml);
-  // Objects.* and Class.<name>.* parsers go here.
+  s.objects = ParseObjects(yaml);
   return s;
 }
 
@@ -268,6 +428,34 @@ std::string FormatSettings(const Settings& s, const std::string& extra) {
       << "LiDAR.min_range: " << FormatDouble(l.min_range) << "\n"
       << "LiDAR.max_range: " << FormatDouble(l.max_range) << "\n";
   }
+  if (s.objects) {
+    const auto& ob = *s.objects;
+    std::string names;
+    for (const auto& c : ob.classes) names += (names.empty() ? "" : " ") + c.name;
+    o << "\nObjects.enabled: " << (ob.enabled ? 1 : 0) << "\n";
+    // "" may not read back as a string, and absent means the same.
+    if (!ob.decoder_dir.empty()) o << "Objects.decoder_dir: \"" << ob.decoder_dir << "\"\n";
+    o << "Objects.classes: \"" << names << "\"\n"
+      << "Objects.matching: \"" << objects::ToString(ob.matching) << "\"\n"
+      << "Objects.association: \"" << objects::ToString(ob.association) << "\"\n"
+      << "Objects.fixed_radius: " << FormatDouble(ob.fixed_radius_m) << "\n"
+      << "Objects.second_pass: " << (ob.second_pass ? 1 : 0) << "\n";
+    for (const auto& c : ob.classes) {
+      const std::string p = "Class." + c.name + ".";
+      o << "\n"
+        << p << "decoder: \"" << c.decoder << "\"\n"
+        << p << "tau_2d: " << FormatDouble(c.tau_2d) << "\n"
+        << p << "tau_3d: " << FormatDouble(c.tau_3d) << "\n"
+        << p << "point_ratio: " << FormatDouble(c.point_ratio) << "\n"
+        << p << "length: " << FormatDouble(c.length_m) << "\n"
+        << p << "width: " << FormatDouble(c.width_m) << "\n"
+        << p << "min_points_associate: " << c.min_points_associate << "\n"
+        << p << "min_points_create: " << c.min_points_create << "\n";
+      if (c.k_render) o << p << "k_render: " << FormatDouble(*c.k_render) << "\n";
+      if (c.k_surface) o << p << "k_surface: " << FormatDouble(*c.k_surface) << "\n";
+      if (c.k_code) o << p << "k_code: " << FormatDouble(*c.k_code) << "\n";
+    }
+  }
   if (!extra.empty()) o << "\n" << extra;
   return o.str();
 }
@@ -285,6 +473,19 @@ void WriteSettings(const Settings& settings, const std::filesystem::path& path) 
   settings.camera.Check();
   settings.orb.Check();
   if (settings.lidar) settings.lidar->Check();
+  if (settings.objects) {
+    settings.objects->Check();
+    // Written as double-quoted YAML strings without escapes.
+    auto plain = [](const std::string& text, const std::string& key) {
+      if (text.find_first_of("\"\\\n") != std::string::npos) {
+        throw std::invalid_argument(key +
+                                    ": a path with '\"', '\\' or a newline cannot be written");
+      }
+    };
+    plain(settings.objects->decoder_dir, "Objects.decoder_dir");
+    for (const auto& c : settings.objects->classes)
+      plain(c.decoder, "Class." + c.name + ".decoder");
+  }
   const std::string text = internal::FormatSettings(settings);
   core::WriteFileAtomically(path, [&](std::ostream& out) { out << text; });
 }

@@ -9,6 +9,7 @@
 #include "camera/camera_options.h"
 #include "features/orb_options.h"
 #include "lidar/lidar_options.h"
+#include "objects/objects_options.h"
 
 namespace dspslam::io {
 
@@ -17,8 +18,9 @@ struct Settings {
   features::OrbOptions orb;                  ///< ORBextractor.* keys (defaults when absent)
   std::optional<lidar::LidarOptions> lidar;  ///< LiDAR.* keys; set iff LiDAR.T_cam_lidar is given
 
-  // Later sections (Objects.*, one Class.<name>.* block per class) become members here and get
-  // a parser next to the others in settings.cc; keys() already lists them.
+  /// Objects.* and Class.<name>.* keys (docs/objects.md); set iff the file has any of them
+  /// (absent: the caller uses objects::ObjectsOptions{}).
+  std::optional<objects::ObjectsOptions> objects;
 
   /// Every top-level key of the file that was read, in file order (empty for settings built in
   /// code). Lets later stages look for sections this reader does not know yet.

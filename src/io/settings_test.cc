@@ -143,6 +143,8 @@ void ExpectSameSettings(const Settings& a, const Settings& b) {
     EXPECT_EQ(a.lidar->min_range, b.lidar->min_range);
     EXPECT_EQ(a.lidar->max_range, b.lidar->max_range);
   }
+  EXPECT_EQ(a.objects.has_value(), b.objects.has_value());
+  EXPECT_TRUE(a.objects == b.objects);
 }
 
 TEST(Settings, RoundTripPinholeWithLidar) {
@@ -367,6 +369,260 @@ TEST(Settings, FileProblems) {
 TEST(Settings, WriteRejectsInvalidOptions) {
   testing::TempDir dir;
   Settings s;  // width 0, fx 0
+  EXPECT_THROW(WriteSettings(s, dir / "bad.yaml"), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad.yaml"));
+}
+
+// ---- Objects.* and Class.<name>.* (docs/objects.md) -------------------------------------------
+
+std::string TextOf(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+TEST(SettingsObjects, AbsentSectionIsNullopt) {
+  testing::TempDir dir;
+  WriteText(dir / "s.yaml", kPinholeLidar);
+  EXPECT_FALSE(ReadSettings(dir / "s.yaml").objects.has_value());
+}
+
+TEST(SettingsObjects, RoundTripBitExact) {
+  testing::TempDir dir;
+  Settings s;
+  s.camera.width = 640;
+  s.camera.height = 480;
+  s.camera.fx = s.camera.fy = 500;
+  s.camera.cx = 319.5;
+  s.camera.cy = 239.5;
+  objects::ObjectsOptions o;
+  o.decoder_dir = "/opt/dspslam/models dir";
+  o.matching = objects::MatchingMode::kPerBoxBest;
+  o.association = objects::AssociationMode::kFixedRadius;
+  o.fixed_radius_m = 5.0 + 1e-12;
+  o.second_pass = false;
+  o.classes[0].tau_2d = 1.0 / 3.0;  // digits a %g-style writer would lose
+  o.classes[0].point_ratio = 0.1 + 0.2;
+  o.classes[1].length_m = 12.000000000000002;
+  o.classes[1].k_surface = 42.5;
+  o.classes[3].k_render = 0.0;
+  o.classes[3].k_code = 1e-7;
+  o.classes[3].min_points_associate = 0;
+  o.classes[3].min_points_create = 0;
+  objects::ClassOptions truck;
+  truck.name = "truck";
+  truck.decoder = "trucks/truck_v2.dsdf";
+  truck.length_m = 7.3;
+  truck.width_m = 2.45;
+  truck.tau_3d = 0.0;
+  o.classes.insert(o.classes.begin() + 1, truck);  // order is kept
+  s.objects = o;
+  WriteSettings(s, dir / "a.yaml");
+  const Settings r = ReadSettings(dir / "a.yaml");
+  ExpectSameSettings(s, r);
+  ASSERT_TRUE(r.objects.has_value());
+  EXPECT_EQ(r.objects->classes.size(), 5u);
+  EXPECT_EQ(r.objects->classes[1].name, "truck");
+  EXPECT_FALSE(r.objects->classes[0].k_surface.has_value());
+  // Written again, the file is the same byte for byte.
+  WriteSettings(r, dir / "b.yaml");
+  EXPECT_EQ(TextOf(dir / "a.yaml"), TextOf(dir / "b.yaml"));
+
+  // The defaults round-trip too (and a disabled layer with no classes).
+  s.objects = objects::ObjectsOptions{};
+  WriteSettings(s, dir / "c.yaml");
+  ExpectSameSettings(s, ReadSettings(dir / "c.yaml"));
+  s.objects->enabled = false;
+  s.objects->classes.clear();
+  WriteSettings(s, dir / "d.yaml");
+  ExpectSameSettings(s, ReadSettings(dir / "d.yaml"));
+}
+
+TEST(SettingsObjects, ClassBlockOverridesTheBuiltInDefaults) {
+  testing::TempDir dir;
+  WriteText(dir / "s.yaml", std::string(kPinholeLidar) +
+                                "Class.car.point_ratio: 0.6\n"
+                                "Class.car.k_surface: 50\n"
+                                "Class.pedestrian.tau_2d: 0.35\n");
+  LogCapture log;
+  const Settings s = ReadSettings(dir / "s.yaml");
+  ASSERT_TRUE(s.objects.has_value());
+  objects::ObjectsOptions expected;
+  expected.classes[0].point_ratio = 0.6;
+  expected.classes[0].k_surface = 50.0;
+  expected.classes[3].tau_2d = 0.35;
+  EXPECT_TRUE(*s.objects == expected);
+  EXPECT_THAT(log.Text(), Not(HasSubstr("unknown")));
+}
+
+TEST(SettingsObjects, NewClassIsABlockAndADecoderFile) {
+  testing::TempDir dir;
+  WriteText(dir / "s.yaml", std::string(kPinholeLidar) +
+                                "Objects.decoder_dir: \"/data/models\"\n"
+                                "Class.truck.decoder: \"truck.dsdf\"\n"
+                                "Class.truck.length: 7.5\n"
+                                "Class.truck.width: 2.5\n");
+  const Settings s = ReadSettings(dir / "s.yaml");
+  ASSERT_TRUE(s.objects.has_value());
+  ASSERT_EQ(s.objects->classes.size(), 5u);  // the built-in four, then the new one
+  const auto* truck = s.objects->FindClass("truck");
+  ASSERT_NE(truck, nullptr);
+  EXPECT_EQ(truck->decoder, "truck.dsdf");
+  EXPECT_EQ(truck->AssociationRadius(), std::hypot(7.5, 2.5));
+  EXPECT_EQ(truck->point_ratio, 0.5);  // plain defaults for what the block leaves out
+  EXPECT_EQ(truck->min_points_create, 50);
+  EXPECT_EQ(s.objects->decoder_dir, "/data/models");
+}
+
+TEST(SettingsObjects, ClassListSelectsAndOrders) {
+  testing::TempDir dir;
+  WriteText(dir / "s.yaml", std::string(kPinholeLidar) +
+                                "Objects.classes: \"pedestrian, car\"\n"
+                                "Objects.association: \"fixed_radius\"\n"
+                                "Objects.fixed_radius: 4.0\n"
+                                "Objects.second_pass: 0\n"
+                                "Objects.enabled: 1\n");
+  const Settings s = ReadSettings(dir / "s.yaml");
+  ASSERT_TRUE(s.objects.has_value());
+  ASSERT_EQ(s.objects->classes.size(), 2u);
+  EXPECT_EQ(s.objects->classes[0].name, "pedestrian");
+  EXPECT_EQ(s.objects->classes[1].name, "car");
+  EXPECT_EQ(s.objects->association, objects::AssociationMode::kFixedRadius);
+  EXPECT_EQ(s.objects->fixed_radius_m, 4.0);
+  EXPECT_FALSE(s.objects->second_pass);
+  EXPECT_TRUE(s.objects->enabled);
+}
+
+// A valid objects section; tests replace single lines to break it.
+const char* const kObjectsSection = R"(Objects.enabled: 1
+Objects.classes: "car bus truck"
+Objects.matching: "global_greedy"
+Objects.association: "class_radius"
+Objects.fixed_radius: 5.0
+Objects.second_pass: 1
+Class.car.tau_2d: 0.5
+Class.car.min_points_associate: 25
+Class.car.min_points_create: 50
+Class.bus.length: 11.0
+Class.truck.decoder: "truck.dsdf"
+Class.truck.length: 7.5
+Class.truck.width: 2.5
+Class.truck.k_code: 0.25
+)";
+
+struct BadObjectsValue {
+  const char* name;
+  const char* from;
+  const char* to;
+  const char* expect_key;
+  const char* expect_text;
+};
+
+void PrintTo(const BadObjectsValue& value, std::ostream* os) { *os << value.name; }
+
+class SettingsObjectsBadValue : public ::testing::TestWithParam<BadObjectsValue> {};
+
+TEST(SettingsObjects, ValidSectionOfTheBadValueTestsReads) {
+  testing::TempDir dir;
+  WriteText(dir / "s.yaml", std::string(kPinholeLidar) + kObjectsSection);
+  const Settings s = ReadSettings(dir / "s.yaml");
+  ASSERT_TRUE(s.objects.has_value());
+  EXPECT_EQ(s.objects->classes.size(), 3u);
+}
+
+TEST_P(SettingsObjectsBadValue, RejectedNamingKeyAndFile) {
+  const BadObjectsValue& p = GetParam();
+  testing::TempDir dir;
+  const auto path = dir / (std::string(p.name) + ".yaml");
+  WriteText(path, std::string(kPinholeLidar) + Replace(kObjectsSection, p.from, p.to));
+  const std::string error = ErrorOf(path);
+  EXPECT_THAT(error, HasSubstr(path.string() + ":" + p.expect_key)) << error;
+  EXPECT_THAT(error, HasSubstr(p.expect_text)) << error;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    All, SettingsObjectsBadValue,
+    ::testing::Values(
+        BadObjectsValue{"enabled_two", "Objects.enabled: 1", "Objects.enabled: 2",
+                        "Objects.enabled", "got 2, expected 0 or 1"},
+        BadObjectsValue{"matching", "\"global_greedy\"", "\"best\"", "Objects.matching",
+                        "\"best\""},
+        BadObjectsValue{"association", "\"class_radius\"", "\"5m\"", "Objects.association",
+                        "\"5m\""},
+        BadObjectsValue{"radius_zero", "Objects.fixed_radius: 5.0", "Objects.fixed_radius: 0",
+                        "Objects.fixed_radius", "expected a number > 0"},
+        BadObjectsValue{"second_pass_text", "Objects.second_pass: 1",
+                        "Objects.second_pass: \"yes\"", "Objects.second_pass", "\"yes\""},
+        BadObjectsValue{"tau_above_one", "Class.car.tau_2d: 0.5", "Class.car.tau_2d: 1.5",
+                        "Class.car.tau_2d", "got 1.5"},
+        BadObjectsValue{"tau_3d_negative", "Class.car.tau_2d: 0.5", "Class.car.tau_3d: -0.5",
+                        "Class.car.tau_3d", "got -0.5"},
+        BadObjectsValue{"ratio_zero", "Class.car.tau_2d: 0.5", "Class.car.point_ratio: 0.0",
+                        "Class.car.point_ratio", "(0, 1]"},
+        BadObjectsValue{"length_negative", "Class.bus.length: 11.0", "Class.bus.length: -11.0",
+                        "Class.bus.length", "got -11.0"},
+        BadObjectsValue{"width_text", "Class.bus.length: 11.0", "Class.bus.width: \"wide\"",
+                        "Class.bus.width", "\"wide\""},
+        BadObjectsValue{"points_fraction", "Class.car.min_points_associate: 25",
+                        "Class.car.min_points_associate: 25.5", "Class.car.min_points_associate",
+                        "integer"},
+        BadObjectsValue{"create_below_associate", "Class.car.min_points_create: 50",
+                        "Class.car.min_points_create: 10", "Class.car.min_points_create",
+                        "min_points_associate (25)"},
+        BadObjectsValue{"weight_negative", "Class.truck.k_code: 0.25", "Class.truck.k_code: -1.0",
+                        "Class.truck.k_code", "weight >= 0"},
+        BadObjectsValue{"custom_without_decoder", "Class.truck.decoder: \"truck.dsdf\"\n", "",
+                        "Class.truck.decoder", "not built in"},
+        BadObjectsValue{"custom_without_width", "Class.truck.width: 2.5\n", "", "Class.truck.width",
+                        "footprint width"},
+        BadObjectsValue{"empty_decoder", "\"truck.dsdf\"", "\"\"", "Class.truck.decoder",
+                        "decoder file"},
+        BadObjectsValue{"block_not_listed", "Class.bus.length: 11.0", "Class.van.length: 5.0",
+                        "Class.van", "not listed in Objects.classes"},
+        BadObjectsValue{"listed_twice", "\"car bus truck\"", "\"car bus car\"", "Objects.classes",
+                        "listed twice"},
+        BadObjectsValue{"bad_list_name", "\"car bus truck\"", "\"car bus.x\"", "Objects.classes",
+                        "\"bus.x\""},
+        BadObjectsValue{"no_field", "Class.bus.length: 11.0", "Class.bus: 11.0", "Class.bus",
+                        "Class.<name>.<field>"},
+        BadObjectsValue{"no_classes", "\"car bus truck\"", "\" \"", "Objects.classes",
+                        "at least one"}),
+    [](const ::testing::TestParamInfo<BadObjectsValue>& info) {
+      return std::string(info.param.name);
+    });
+
+TEST(SettingsObjects, DocumentationExampleReads) {
+  std::ifstream doc(testing::SourceDir() / "docs" / "objects.md");
+  ASSERT_TRUE(doc.good()) << "docs/objects.md not found from " << testing::SourceDir();
+  const std::string text((std::istreambuf_iterator<char>(doc)), {});
+  const std::string begin = "```yaml\n";
+  const auto start = text.find(begin);
+  ASSERT_NE(start, std::string::npos);
+  const auto end = text.find("```", start + begin.size());
+  testing::TempDir dir;
+  WriteText(
+      dir / "example.yaml",
+      std::string(kPinholeLidar) + text.substr(start + begin.size(), end - start - begin.size()));
+  LogCapture log;
+  const Settings s = ReadSettings(dir / "example.yaml");
+  ASSERT_TRUE(s.objects.has_value());
+  ASSERT_EQ(s.objects->classes.size(), 5u);
+  EXPECT_EQ(s.objects->association, objects::AssociationMode::kFixedRadius);
+  EXPECT_EQ(s.objects->FindClass("pedestrian")->tau_2d, 0.6);
+  EXPECT_EQ(s.objects->FindClass("truck")->k_code, 0.1);
+  EXPECT_THAT(log.Text(), Not(HasSubstr("warn")));
+}
+
+TEST(SettingsObjects, WriteRejectsInvalidObjects) {
+  testing::TempDir dir;
+  Settings s;
+  s.camera.width = 640;
+  s.camera.height = 480;
+  s.camera.fx = s.camera.fy = 500;
+  s.objects = objects::ObjectsOptions{};
+  s.objects->classes[2].width_m = -1;
+  EXPECT_THROW(WriteSettings(s, dir / "bad.yaml"), std::invalid_argument);
+  s.objects = objects::ObjectsOptions{};
+  s.objects->classes[0].decoder = "my \"car\".dsdf";
   EXPECT_THROW(WriteSettings(s, dir / "bad.yaml"), std::invalid_argument);
   EXPECT_FALSE(std::filesystem::exists(dir / "bad.yaml"));
 }

@@ -1,6 +1,6 @@
 #include "lidar/depth_association.h"
 
-#include <Eigen/SVD>
+#include <Eigen/LU>
 
 #include <algorithm>
 #include <cmath>
@@ -145,12 +145,13 @@ KeypointDepth DepthAssociator::LookUp(const geometry::Vec2& uv, int w, int h) {
   }
   ++stats_.valid;
   double depth = nearest_z;
-  // The plane needs points on at least two rows and columns (a well-conditioned system);
-  // otherwise the nearest point stands in. The result stays within the window's range.
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(normal);
-  const Eigen::Vector3d sv = svd.singularValues();
-  if (sv(2) > 1e-3 * sv(0)) {
-    const double inv_z = svd.solve(rhs)(0);
+  // The plane needs points on at least two rows and columns (a well-conditioned 3×3 normal
+  // system: determinant not tiny against the scale of its diagonal); otherwise the nearest point
+  // stands in. The result stays within the window's range.
+  const double scale = normal.trace() / 3.0;
+  const double det = normal.determinant();
+  if (det > 1e-6 * scale * scale * scale) {
+    const double inv_z = (normal.inverse() * rhs)(0);
     if (inv_z > 0) depth = std::clamp(1.0 / inv_z, double(lo), double(hi));
   }
   return {depth, options_.sigma_base_m + options_.sigma_rel * depth + 0.25 * spread};

@@ -8,10 +8,7 @@
 //   detections/2d/<frame>.json          class, score, box, mask (COCO RLE) per detection
 //   detections/3d/<scan>.json           class, score, 3D box in the LiDAR frame per detection
 //
-// Masks in detections are COCO run-length encodings: the mask is read in column-major order
-// (x outer, y inner, as pycocotools does), the runs alternate starting with background (the
-// first count may be 0), and "counts" holds COCO's compressed string form (each run, minus the
-// run two places before it from the third on, as 5-bit groups with a continuation bit, +48).
+// Masks in detections are COCO run-length encodings (io/coco_rle.h).
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -22,33 +19,19 @@
 #include <opencv2/core/mat.hpp>
 
 #include "geometry/se3.h"
+#include "io/coco_rle.h"
 #include "sim/objects.h"
 
 namespace dspslam::sim {
 
-// ---- COCO run-length encoding ---------------------------------------------------------------
+// ---- COCO run-length encoding: moved to io, the names stay usable as sim:: ------------------
 
-struct Rle {
-  int height = 0;
-  int width = 0;
-  std::vector<uint32_t> counts;  ///< alternating runs, background first, column-major
-};
-
-/// Encodes a CV_8UC1 mask (non-zero = foreground).
-Rle EncodeRle(const cv::Mat& mask);
-/// Encodes the mask `roi_mask` (CV_8UC1) placed at roi.tl() in an image of height × width that
-/// is background everywhere else (fast for small objects in large images).
-Rle EncodeRle(const cv::Mat& roi_mask, const cv::Rect& roi, int height, int width);
-/// CV_8UC1 mask with 1 for foreground. Throws std::invalid_argument when the counts do not add
-/// up to height × width.
-cv::Mat DecodeRle(const Rle& rle);
-/// Foreground pixel count.
-int64_t RleArea(const Rle& rle);
-/// COCO's compressed "counts" string.
-std::string RleToString(const Rle& rle);
-/// Parses a compressed "counts" string; nullopt when it is malformed or does not add up to
-/// height × width.
-std::optional<Rle> RleFromString(std::string_view counts, int height, int width);
+using io::DecodeRle;
+using io::EncodeRle;
+using io::Rle;
+using io::RleArea;
+using io::RleFromString;
+using io::RleToString;
 
 // ---- simulated detectors ----------------------------------------------------------------------
 

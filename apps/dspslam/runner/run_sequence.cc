@@ -10,8 +10,8 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "core/timing.h"
+#include "io/coco_rle.h"
 #include "io/trajectory_io.h"
-#include "sim/ground_truth.h"
 
 namespace dspslam::runner {
 
@@ -59,9 +59,9 @@ cv::Mat LoadMovableMask(const std::filesystem::path& file, const std::vector<std
                                 "] differs from the image size [" + std::to_string(height) + ", " +
                                 std::to_string(width) + "]");
     }
-    const std::optional<sim::Rle> rle = sim::RleFromString(m["counts"].get<std::string>(), h, w);
+    const std::optional<io::Rle> rle = io::RleFromString(m["counts"].get<std::string>(), h, w);
     if (!rle) core::ThrowInputError(file.string() + ": mask.counts", "malformed COCO RLE");
-    mask.setTo(255, sim::DecodeRle(*rle));
+    mask.setTo(255, io::DecodeRle(*rle));
   }
   return mask;
 }

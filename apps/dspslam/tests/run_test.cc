@@ -130,9 +130,18 @@ TEST(RunSequence, DemoPresetStartIsAccurate) {
   ExpectAccurate(root, RunOn(root, system::RunMode::kOffline), "demo 4 s", Bar{});
 }
 
-TEST(RunSequence, FisheyePresetStartIsAccurate) {
+// Sync mode on the fisheye start, twice: the bar, and bit-identical trajectories (the
+// fisheye run once exposed an uninitialised value in the depth look-up that the tiny one did not).
+TEST(RunSequence, FisheyePresetStartIsAccurateAndDeterministic) {
   const std::filesystem::path root = SimSequence("fisheye", 4.0);
-  ExpectAccurate(root, RunOn(root, system::RunMode::kOffline), "fisheye 4 s", Bar{});
+  const runner::RunOutput a = RunOn(root, system::RunMode::kSync);
+  ExpectAccurate(root, a, "fisheye 4 s", Bar{});
+  const io::Trajectory ta = runner::TrackedTrajectory(a);
+  const io::Trajectory tb = runner::TrackedTrajectory(RunOn(root, system::RunMode::kSync));
+  ASSERT_EQ(ta.size(), tb.size());
+  for (size_t i = 0; i < ta.size(); ++i) {
+    EXPECT_EQ(ta[i].T_world_body.Matrix(), tb[i].T_world_body.Matrix()) << "frame " << i;
+  }
 }
 
 TEST(RunSequence, WritesOutputs) {

@@ -1,0 +1,269 @@
+// The classical LiDAR detector on synthetic scans cast in the test: a 32-beam sensor 1.95 m
+// above a flat ground with boxes of known pose and size (cars, a bus, a motorcycle, pedestrians)
+// and clutter that must not become objects (a wall, a pole, a low bin). Plus the pieces: BEV IoU,
+// the ground fit, the mask vote and the option checks.
+#include "detect/lidar_detector.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <random>
+
+#include <opencv2/core.hpp>
+
+namespace dspslam::detect {
+namespace {
+
+using geometry::Vec3;
+constexpr double kPi = std::numbers::pi;
+constexpr double kSensorHeight = 1.95;
+
+struct Box {
+  std::string cls;  ///< "" for clutter
+  Vec3 centre;      ///< LiDAR frame
+  Vec3 lwh;
+  double yaw = 0;
+};
+
+Detection3D AsDetection(const Box& b) {
+  Detection3D d;
+  d.cls = b.cls;
+  d.centre = b.centre;
+  d.dimensions = b.lwh;
+  d.yaw = b.yaw;
+  return d;
+}
+
+/// Box standing on the ground (z = −kSensorHeight) at (x, y).
+Box Standing(std::string cls, double x, double y, double yaw, Vec3 lwh) {
+  return {std::move(cls), Vec3(x, y, -kSensorHeight + 0.5 * lwh.z()), lwh, yaw};
+}
+
+/// Ray parameter of the first hit of origin + t·dir with an oriented box (slab method).
+double HitBox(const Box& b, const Vec3& dir) {
+  const double c = std::cos(b.yaw), s = std::sin(b.yaw);
+  const Vec3 o = -b.centre;
+  const Vec3 ol(c * o.x() + s * o.y(), -s * o.x() + c * o.y(), o.z());
+  const Vec3 dl(c * dir.x() + s * dir.y(), -s * dir.x() + c * dir.y(), dir.z());
+  double t0 = 0, t1 = 1e9;
+  for (int a = 0; a < 3; ++a) {
+    const double half = 0.5 * b.lwh(a);
+    if (std::abs(dl(a)) < 1e-12) {
+      if (std::abs(ol(a)) > half) return 1e18;
+      continue;
+    }
+    double ta = (-half - ol(a)) / dl(a), tb = (half - ol(a)) / dl(a);
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 > t1) return 1e18;
+  }
+  return t0 > 0 ? t0 : 1e18;
+}
+
+/// A rotating 32-beam LiDAR (−25° … +15°, 0.2° azimuth steps: 57 600 rays), 2 cm range noise.
+std::vector<Vec3> CastScan(const std::vector<Box>& boxes, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  std::vector<Vec3> pts;
+  for (int col = 0; col < 1800; ++col) {
+    const double az = col * 0.2 * kPi / 180.0;
+    for (int beam = 0; beam < 32; ++beam) {
+      const double el = (-25.0 + beam * 40.0 / 31.0) * kPi / 180.0;
+      const Vec3 dir(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+      double t = dir.z() < 0 ? -kSensorHeight / dir.z() : 1e18;
+      for (const Box& b : boxes) t = std::min(t, HitBox(b, dir));
+      if (t > 120.0) continue;
+      pts.push_back(dir * (t + noise(rng)));
+    }
+  }
+  return pts;
+}
+
+std::vector<Box> TestScene() {
+  return {
+      Standing("car", 9.0, 4.0, 0.05, {4.4, 1.8, 1.5}),  // parked ahead on the right
+      Standing("car", -12.0, -4.5, 0.0, {4.6, 1.9, 1.6}),
+      Standing("car", 16.0, -5.0, 0.6, {4.2, 1.75, 1.45}),  // turned
+      Standing("car", 4.0, -12.0, 1.5, {4.8, 1.9, 1.7}),    // side-on to the left
+      Standing("car", 25.0, 4.5, -0.1, {4.5, 1.8, 1.5}),
+      Standing("bus", -20.0, 5.0, 0.02, {11.5, 2.5, 3.1}),
+      Standing("motorcycle", 7.0, -5.0, 0.9, {2.1, 0.75, 1.15}),
+      Standing("pedestrian", 6.0, 8.0, 0.3, {0.5, 0.45, 1.75}),
+      Standing("pedestrian", -6.0, -8.0, 1.2, {0.6, 0.45, 1.65}),
+      Standing("", 0.0, 14.0, 0.0, {30.0, 0.3, 6.0}),   // a wall
+      Standing("", 10.0, 9.0, 0.0, {0.15, 0.15, 5.0}),  // a pole
+      Standing("", -3.0, 7.0, 0.0, {0.5, 0.5, 0.9}),    // a bin
+  };
+}
+
+double YawError(double a, double b) {
+  return std::abs(std::remainder(a - b, kPi));  // boxes are symmetric under a half turn
+}
+
+TEST(LidarDetector, SyntheticSceneRecallAndAccuracy) {
+  const std::vector<Box> scene = TestScene();
+  const std::vector<Vec3> pts = CastScan(scene, 3);
+  LidarDetector detector;
+  LidarDetectorStats stats;
+  const std::vector<Detection3D> dets = detector.Detect(pts, {}, &stats);
+  ASSERT_TRUE(stats.plane);
+  EXPECT_NEAR(stats.plane->c, -kSensorHeight, 0.02);
+  EXPECT_NEAR(stats.plane->a, 0.0, 0.002);
+
+  std::vector<bool> used(dets.size(), false);
+  int objects = 0, found = 0;
+  for (const Box& b : scene) {
+    if (b.cls.empty()) continue;
+    ++objects;
+    const Detection3D truth = AsDetection(b);
+    int best = -1;
+    double best_iou = 0.5;
+    for (size_t j = 0; j < dets.size(); ++j) {
+      const double iou = BevIoU(dets[j], truth);
+      if (!used[j] && dets[j].cls == b.cls && iou >= best_iou) {
+        best_iou = iou;
+        best = static_cast<int>(j);
+      }
+    }
+    SCOPED_TRACE(b.cls + " at " + std::to_string(b.centre.x()) + ", " +
+                 std::to_string(b.centre.y()));
+    ASSERT_GE(best, 0) << "not detected at BEV IoU >= 0.5 with its class";
+    used[best] = true;
+    ++found;
+    const Detection3D& d = dets[best];
+    // Exact boxes and 2 cm noise: the L-shape fit is good to a few centimetres and degrees on
+    // the vehicles; pedestrians (a handful of columns) only get the class and a rough box.
+    if (b.cls == "car" || b.cls == "bus") {
+      EXPECT_LT((d.centre.head<2>() - b.centre.head<2>()).norm(), 0.35);
+      EXPECT_LT(YawError(d.yaw, b.yaw), 4.0 * kPi / 180);
+      EXPECT_LT(std::abs(d.dimensions.x() - b.lwh.x()), 0.7);
+      EXPECT_LT(std::abs(d.dimensions.y() - b.lwh.y()), 0.3);
+      EXPECT_LT(std::abs(d.dimensions.z() - b.lwh.z()), 0.35);
+      // The box bottom sits on the local ground; the lowest returns near a car include its own
+      // bottom edge, so it may sit a little high, more so far away where the ground is sparse.
+      EXPECT_NEAR(d.centre.z() - 0.5 * d.dimensions.z(), -kSensorHeight, 0.12);
+    }
+  }
+  EXPECT_EQ(found, objects);
+  // The wall, the pole and the bin are no objects.
+  int false_positives = 0;
+  for (size_t j = 0; j < dets.size(); ++j) false_positives += !used[j];
+  EXPECT_EQ(false_positives, 0);
+}
+
+TEST(LidarDetector, GroundPlaneTilted) {
+  // A scan of a plane tilted by 3° about y plus a raised 0.15 m "sidewalk" strip: the fit
+  // keeps the larger road plane.
+  std::vector<Vec3> pts;
+  const double slope = std::tan(3.0 * kPi / 180.0);
+  for (double x = -40; x <= 40; x += 0.5) {
+    for (double y = -40; y <= 40; y += 0.5) {
+      const double z = -1.8 + slope * x + (y > 25 ? 0.15 : 0.0);
+      pts.emplace_back(x, y, z);
+    }
+  }
+  const auto plane = LidarDetector().FitGround(pts);
+  ASSERT_TRUE(plane);
+  EXPECT_NEAR(plane->a, slope, 1e-6);
+  EXPECT_NEAR(plane->b, 0.0, 1e-6);
+  EXPECT_NEAR(plane->c, -1.8, 1e-6);
+  EXPECT_FALSE(LidarDetector().FitGround({Vec3(1, 2, 3)}));
+}
+
+TEST(LidarDetector, MaskVoteDecidesAmbiguousClusters) {
+  // A motorcycle-sized cluster with every point in a "pedestrian" mask: the vote (weight 0.5)
+  // outweighs the size prior; points outside the camera leave the size prior alone.
+  const std::vector<Box> scene = {Standing("motorcycle", 6.0, 3.0, 0.3, {2.1, 0.75, 1.15})};
+  const std::vector<Vec3> pts = CastScan(scene, 5);
+  LidarDetector detector;
+  const auto by_size = detector.Detect(pts);
+  ASSERT_EQ(by_size.size(), 1u);
+  EXPECT_EQ(by_size[0].cls, "motorcycle");
+  const PointMaskClass all_pedestrian = [](const Vec3&) -> std::optional<std::string_view> {
+    return std::string_view("pedestrian");
+  };
+  const auto voted = detector.Detect(pts, all_pedestrian);
+  ASSERT_EQ(voted.size(), 1u);
+  EXPECT_EQ(voted[0].cls, "pedestrian");
+  const PointMaskClass unseen = [](const Vec3&) -> std::optional<std::string_view> {
+    return std::nullopt;
+  };
+  EXPECT_EQ(detector.Detect(pts, unseen)[0].cls, "motorcycle");
+}
+
+TEST(LidarDetector, PointMaskClassProjectsThroughTheCamera) {
+  camera::CameraOptions co;
+  co.width = 200;
+  co.height = 100;
+  co.fx = co.fy = 100;
+  co.cx = 99.5;
+  co.cy = 49.5;
+  std::shared_ptr<const camera::CameraModel> cam = camera::MakeCamera(co);
+  // LiDAR x forward, y left, z up → camera x right, y down, z forward.
+  geometry::Mat3 R;
+  R << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  const geometry::SE3 T_cam_lidar(R, Vec3::Zero());
+  std::vector<Detection2D> dets(2);
+  dets[0].cls = "car";
+  dets[0].score = 0.9;
+  dets[0].mask = cv::Mat(100, 200, CV_8U, cv::Scalar(0));
+  dets[0].mask(cv::Rect(100, 0, 100, 100)).setTo(255);  // right half
+  dets[1].cls = "bus";
+  dets[1].score = 0.5;  // under the car where they overlap
+  dets[1].box = cv::Rect2d(49.5, -0.5, 100, 100);
+  const PointMaskClass f = MakePointMaskClass(cam, T_cam_lidar, dets);
+  EXPECT_EQ(f(Vec3(10, -2, 0)).value(), "car");  // right of the axis
+  EXPECT_EQ(f(Vec3(10, 1, 0)).value(), "bus");   // left, inside the box
+  EXPECT_EQ(f(Vec3(10, 8, 0)).value(), "");      // left edge, no detection
+  EXPECT_FALSE(f(Vec3(-10, 0, 0)));              // behind the camera
+  EXPECT_FALSE(f(Vec3(10, 40, 0)));              // outside the image
+}
+
+TEST(BevIoU, KnownOverlaps) {
+  Detection3D a;
+  a.dimensions = Vec3(2, 2, 1);
+  Detection3D b = a;
+  EXPECT_NEAR(BevIoU(a, b), 1.0, 1e-12);
+  b.yaw = kPi / 2;  // a square turned by 90° is itself
+  EXPECT_NEAR(BevIoU(a, b), 1.0, 1e-12);
+  b.yaw = 0;
+  b.centre = Vec3(1, 0, 5);  // half overlap (height ignored): 2 / (4 + 4 − 2)
+  EXPECT_NEAR(BevIoU(a, b), 1.0 / 3.0, 1e-12);
+  b.yaw = kPi / 4;
+  b.centre = Vec3::Zero();  // square vs the same square at 45°: octagon 8(√2 − 1)
+  const double inter = 8 * (std::sqrt(2.0) - 1);
+  EXPECT_NEAR(BevIoU(a, b), inter / (8 - inter), 1e-9);
+  b.centre = Vec3(5, 0, 0);
+  EXPECT_EQ(BevIoU(a, b), 0.0);
+  b.dimensions = Vec3::Zero();
+  EXPECT_EQ(BevIoU(a, b), 0.0);
+}
+
+TEST(LidarDetectorOptions, CheckNamesTheField) {
+  LidarDetectorOptions o;
+  EXPECT_NO_THROW(o.Check());
+  o.min_range = 60;
+  try {
+    o.Check();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("min_range"), std::string::npos);
+  }
+  o = LidarDetectorOptions();
+  o.classes[0].typical_lwh.x() = 10;
+  try {
+    LidarDetector d(o);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("classes.car"), std::string::npos);
+  }
+  o = LidarDetectorOptions();
+  o.mask_vote_weight = 2;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace dspslam::detect

@@ -1,0 +1,1 @@
+dspslam_module(objects DEPS detect shape optim)
