@@ -36,3 +36,9 @@ target_link_libraries(bench_optim PRIVATE dspslam_optim benchmark::benchmark)
 # pipeline (a plain program over simulator sequences); see README.md.
 add_executable(bench_tracking bench_tracking.cc)
 target_link_libraries(bench_tracking PRIVATE dspslam_runner dspslam_sim dspslam_eval)
+
+# Object reconstruction: synchronous vs asynchronous pool (Alg. 2), latency at 25 Hz arrival (a
+# plain program); see README.md.
+add_executable(bench_reconstruction bench_reconstruction.cc)
+target_link_libraries(bench_reconstruction PRIVATE dspslam_objects)
+target_compile_definitions(bench_reconstruction PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

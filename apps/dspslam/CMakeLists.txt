@@ -6,6 +6,8 @@ target_link_libraries(dspslam_runner PUBLIC dspslam_system dspslam_io PRIVATE ds
 
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_executable(dspslam ${cli_sources})
+# `dspslam run --objects` falls back to the shipped decoders of this source tree.
+target_compile_definitions(dspslam PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(dspslam PRIVATE dspslam_runner dspslam_sim dspslam_eval dspslam_io dspslam_camera dspslam_shape dspslam_core CLI11::CLI11)
 
 # End-to-end test of `dspslam eval traj`: runs the built binary on tests/data. Its source sits in

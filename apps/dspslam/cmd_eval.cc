@@ -1,5 +1,6 @@
 // `dspslam eval ...`: evaluation against ground truth. `eval traj` measures a trajectory (ATE,
-// RPE, KITTI drift) after association and alignment; `eval objects` will join it later.
+// RPE, KITTI drift) after association and alignment; `eval objects` measures the object map of a
+// run against the simulator's object ground truth (recall, duplicates, pose and shape errors).
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -9,6 +10,7 @@
 
 #include "commands.h"
 #include "core/error.h"
+#include "eval/object_metrics.h"
 #include "eval/trajectory_report.h"
 #include "io/trajectory_io.h"
 
@@ -73,14 +75,143 @@ void RunEvalTraj(const EvalTrajArgs& args) {
   }
 }
 
+struct EvalObjectsArgs {
+  std::string gt;
+  std::string est;
+  std::string json;
+  double radius_m = 2.0;
+  double max_range_m = 25.0;
+  int min_keyframes = 3;
+  int min_pixels = 100;
+  double max_dt_s = 0.01;
+  int chamfer_samples = 10000;
+  bool positions_only = false;
+};
+
+void RunEvalObjects(const EvalObjectsArgs& args) {
+  eval::ObjectEvalOptions options;
+  options.match_radius_m = args.radius_m;
+  options.max_range_m = args.max_range_m;
+  options.min_keyframes = args.min_keyframes;
+  options.min_pixels = args.min_pixels;
+  options.max_dt_ns = static_cast<int64_t>(std::llround(args.max_dt_s * 1e9));
+  options.chamfer_samples = args.chamfer_samples;
+  options.align_with_orientations = !args.positions_only;
+
+  const eval::ObjectGroundTruth gt = eval::ReadObjectGroundTruth(args.gt);
+  const eval::ObjectEstimate est = eval::ReadObjectEstimate(args.est);
+  eval::ObjectReport report;
+  try {
+    report = eval::EvaluateObjects(gt, est, options);
+  } catch (const core::InputError& e) {
+    // Errors about the pair (clocks, alignment) name neither folder; file errors already do.
+    const std::string what = e.what();
+    if (what.rfind("object evaluation", 0) != 0) throw;
+    core::ThrowInputError("--est " + args.est + " against --gt " + args.gt, what);
+  }
+  report.gt_name = args.gt;
+  report.est_name = args.est;
+  std::cout << eval::FormatReportTable(report) << std::flush;
+  if (!args.json.empty()) {
+    eval::WriteReportJson(report, args.json);
+    spdlog::info("wrote {}", args.json);
+  }
+}
+
+void AddEvalObjectsCommand(CLI::App* eval) {
+  CLI::App* objects = eval->add_subcommand(
+      "objects",
+      "Compare a run's object map with the simulator's object ground truth: recall, "
+      "duplicates, false positives, class accuracy, position, yaw and shape (Chamfer) errors");
+  objects->footer(
+      "What it does:\n"
+      "  1. aligns the run's SLAM world to the ground-truth world: SE3 fitted to the camera\n"
+      "     trajectory (OUT/trajectory.tum against SEQUENCE/groundtruth/poses_tum.txt, paired\n"
+      "     by timestamp), using the positions and points 1 m along each camera axis (a straight\n"
+      "     drive does not fix the roll from positions alone; --positions-only turns this off);\n"
+      "  2. counts the ground-truth objects that the run should have mapped: seen in at least\n"
+      "     --min-keyframes keyframes (OUT/keyframes.tum), where seen = at least --min-pixels\n"
+      "     pixels in groundtruth/masks/<frame>.png and the centre within --max-range of the\n"
+      "     camera;\n"
+      "  3. matches estimated and ground-truth objects one-to-one, greedily by the distance of\n"
+      "     the box centres on the ground plane, up to --radius;\n"
+      "  4. reports recall, duplicate and false-positive rates, class accuracy, centre error,\n"
+      "     yaw error (also modulo 180 deg) and the Chamfer distance of the meshes (% of the\n"
+      "     ground-truth box diagonal), overall and per class, and a line per estimated object.\n"
+      "  Prints a table on stdout; --json writes every number to a file.\n"
+      "Example:\n"
+      "  dspslam sim --preset demo --out out/demo && dspslam run --sequence out/demo --out "
+      "out/run\n"
+      "  dspslam eval objects --gt out/demo --est out/run --json out/run/eval_objects.json\n"
+      "Definitions and the JSON schema: docs/eval.md.\n");
+  auto args = std::make_shared<EvalObjectsArgs>();
+  objects
+      ->add_option("--gt", args->gt,
+                   "sequence folder with groundtruth/ (objects.json, masks/, meshes/, "
+                   "poses_tum.txt) and camera0/timestamps.txt")
+      ->required()
+      ->type_name("SEQUENCE_DIR");
+  objects
+      ->add_option("--est", args->est,
+                   "output folder of `dspslam run` (objects.json, trajectory.tum, keyframes.tum)")
+      ->required()
+      ->type_name("OUT_DIR");
+  objects->add_option("--json", args->json, "also write all numbers as JSON to this file")
+      ->type_name("FILE");
+  objects
+      ->add_option("--radius", args->radius_m,
+                   "largest ground-plane distance of the box centres of a match, m")
+      ->check(CLI::Range(0.001, 100000.0))
+      ->capture_default_str()
+      ->type_name("M");
+  objects
+      ->add_option("--max-range", args->max_range_m,
+                   "a keyframe sees a ground-truth object only within this distance, m")
+      ->check(CLI::Range(0.001, 100000.0))
+      ->capture_default_str()
+      ->type_name("M");
+  objects
+      ->add_option("--min-keyframes", args->min_keyframes,
+                   "keyframes that must see a ground-truth object for it to count")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->type_name("N");
+  objects
+      ->add_option("--min-pixels", args->min_pixels,
+                   "mask pixels an object needs in a keyframe to be seen there")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str()
+      ->type_name("N");
+  objects
+      ->add_option("--max-dt", args->max_dt_s,
+                   "time tolerance pairing estimated and ground-truth camera poses, and "
+                   "keyframes with camera frames, s")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str()
+      ->type_name("SECONDS");
+  objects
+      ->add_option("--chamfer-samples", args->chamfer_samples,
+                   "points sampled on each mesh for the Chamfer distance")
+      ->check(CLI::Range(100, 10000000))
+      ->capture_default_str()
+      ->type_name("N");
+  objects->add_flag("--positions-only", args->positions_only,
+                    "align on the camera positions alone (like `eval traj --align se3`)");
+  objects->callback([args] { RunEvalObjects(*args); });
+}
+
 }  // namespace
 
 void AddEvalCommands(CLI::App& app) {
   CLI::App* eval = app.add_subcommand(
-      "eval", "Evaluate results against ground truth (trajectories: `eval traj`)");
+      "eval",
+      "Evaluate results against ground truth (trajectories: `eval traj`, object maps: `eval "
+      "objects`)");
   eval->require_subcommand(1);
   eval->footer(
-      "Run `dspslam eval traj --help` for the trajectory metrics and their options.\n");
+      "Run `dspslam eval traj --help` for the trajectory metrics and `dspslam eval objects "
+      "--help`\n"
+      "for the object metrics, with their options.\n");
 
   CLI::App* traj = eval->add_subcommand(
       "traj", "Compare an estimated trajectory with the ground truth: ATE, RPE and KITTI drift");
@@ -144,6 +275,8 @@ void AddEvalCommands(CLI::App& app) {
   traj->add_option("--json", args->json, "also write all numbers as JSON to this file")
       ->type_name("FILE");
   traj->callback([args] { RunEvalTraj(*args); });
+
+  AddEvalObjectsCommand(eval);
 }
 
 }  // namespace dspslam::cli

@@ -23,6 +23,9 @@ struct RunArgs {
   std::string depth_strategy = "rectify";
   std::string movable_masks;
   double virtual_fov_deg = 0;
+  bool objects = false;
+  std::string detections;
+  int workers = 2;
   bool no_movable_masks = false;
   int camera = -1;
 };
@@ -32,6 +35,17 @@ void PrintProgress(int done, int total, double elapsed_s) {
   std::fprintf(stderr, "\r[run] frame %d/%d  %.1f frames/s  %.1f s ", done, total, fps, elapsed_s);
   if (done >= total) std::fprintf(stderr, "\n");
   std::fflush(stderr);
+}
+
+// The folder the default decoder paths (models/<class>.dsdf) resolve against: the working
+// directory, else this binary's source tree.
+std::filesystem::path FindModelsDir() {
+  for (const std::filesystem::path& p :
+       {std::filesystem::current_path(), std::filesystem::path(DSPSLAM_SOURCE_DIR)}) {
+    if (std::filesystem::exists(p / "models" / "car.dsdf")) return p;
+  }
+  core::ThrowInputError("--objects", "no decoders found in ./models or " +
+                                         std::string(DSPSLAM_SOURCE_DIR) + "/models");
 }
 
 void Run(const RunArgs& args) {
@@ -72,6 +86,21 @@ void Run(const RunArgs& args) {
     core::ThrowInputError("--depth-strategy " + args.depth_strategy, "expected rectify or distort");
   }
   options.system.tracking.virtual_fov_deg = args.virtual_fov_deg;
+  if (args.objects || settings.objects) {
+    options.system.objects = settings.objects ? *settings.objects : objects::ObjectsOptions{};
+    options.system.objects->enabled = true;
+    if (options.system.objects->decoder_dir.empty()) {
+      options.system.objects->decoder_dir = FindModelsDir();
+    }
+    options.system.front_end.pool.workers = args.workers;
+    if (!args.detections.empty()) {
+      options.detections_dir = args.detections;
+      options.system.front_end.require_mask = true;
+      if (!std::filesystem::is_directory(options.detections_dir)) {
+        core::ThrowInputError("--detections " + args.detections, "not a folder");
+      }
+    }
+  }
   options.max_frames = args.max_frames;
   if (!args.movable_masks.empty()) {
     options.movable_masks_dir = args.movable_masks;
@@ -123,6 +152,15 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--depth-strategy", args->depth_strategy,
                   "LiDAR depth for keypoints: rectify (keypoints into a virtual pinhole, the "
                   "paper's) or distort (LiDAR points through the lens model)")
+      ->capture_default_str();
+  cmd->add_flag("--objects", args->objects,
+                "map objects (classical LiDAR detector, class decoders from models/; also on when "
+                "the settings have Objects.* keys)");
+  cmd->add_option("--detections", args->detections,
+                  "folder of per-frame 2D detections (<frame>.json, COCO RLE masks) for the "
+                  "objects' 2D-3D matching, e.g. a simulated sequence's detections/2d");
+  cmd->add_option("--workers", args->workers,
+                  "reconstruction workers (0: synchronous reconstruction in the mapper)")
       ->capture_default_str();
   cmd->add_option("--virtual-fov", args->virtual_fov_deg,
                   "horizontal field of view (degrees) of the virtual pinhole keypoints are "

@@ -145,6 +145,7 @@ void Map::EraseSegment(int segment) {
   std::lock_guard lock(mutex_);
   std::erase_if(points_, [&](const auto& entry) { return entry.second.segment == segment; });
   std::erase_if(keyframes_, [&](const auto& entry) { return entry.second.segment == segment; });
+  std::erase_if(objects_, [&](const auto& entry) { return entry.second.segment == segment; });
   segment_roots_.erase(segment);
   // Points of other segments never see these keyframes (segments do not share points).
 }
@@ -422,6 +423,46 @@ void Map::ApplyWindow(const std::map<KeyframeId, SE3>& T_world_cam,
   for (const auto& [id, p] : p_world) {
     if (auto it = points_.find(id); it != points_.end()) UpdatePointLocked(it->second);
   }
+}
+
+ObjectId Map::AddObject(MapObject object) {
+  std::lock_guard lock(mutex_);
+  object.id = next_object_++;
+  const ObjectId id = object.id;
+  objects_.emplace(id, std::move(object));
+  return id;
+}
+
+bool Map::EditObject(ObjectId id, const std::function<void(MapObject&)>& edit) {
+  std::lock_guard lock(mutex_);
+  auto it = objects_.find(id);
+  if (it == objects_.end()) return false;
+  edit(it->second);
+  return true;
+}
+
+void Map::EraseObject(ObjectId id) {
+  std::lock_guard lock(mutex_);
+  objects_.erase(id);
+}
+
+std::optional<MapObject> Map::GetObject(ObjectId id) const {
+  std::lock_guard lock(mutex_);
+  auto it = objects_.find(id);
+  if (it == objects_.end()) return std::nullopt;
+  return it->second;
+}
+
+std::vector<MapObject> Map::Objects() const {
+  std::lock_guard lock(mutex_);
+  std::vector<MapObject> out;
+  for (const auto& [id, o] : objects_) out.push_back(o);
+  return out;
+}
+
+int Map::num_objects() const {
+  std::lock_guard lock(mutex_);
+  return static_cast<int>(objects_.size());
 }
 
 std::vector<KeyframeId> Map::KeyframeIds() const {

@@ -2,6 +2,7 @@
 // The sparse map: keyframes and map points by value, keyed by id, behind one owner API that
 // takes its own lock (DESIGN §4: no mutex per field). Readers get copies or light views, so no
 // caller holds a reference into the containers while another thread edits them.
+#include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -118,6 +119,16 @@ class Map {
                    const std::map<PointId, geometry::Vec3>& p_world,
                    const std::vector<std::pair<PointId, KeyframeId>>& outliers);
 
+  // ---- objects -----------------------------------------------------------------------------
+  /// Inserts an object (its id is assigned) and returns the id.
+  ObjectId AddObject(MapObject object);
+  /// Calls edit(object) under the map's lock; false when the object does not exist.
+  bool EditObject(ObjectId id, const std::function<void(MapObject&)>& edit);
+  void EraseObject(ObjectId id);
+  std::optional<MapObject> GetObject(ObjectId id) const;
+  std::vector<MapObject> Objects() const;  ///< copies, ascending id
+  int num_objects() const;
+
   // ---- whole map ---------------------------------------------------------------------------
   std::vector<KeyframeId> KeyframeIds() const;
   std::vector<Keyframe> Keyframes() const;  ///< copies, ascending id
@@ -144,6 +155,8 @@ class Map {
   std::map<PointId, MapPoint> points_;
   std::map<KeyframeId, ErasedKeyframe> erased_;
   std::map<int, KeyframeId> segment_roots_;
+  std::map<ObjectId, MapObject> objects_;
+  ObjectId next_object_ = 1;
   KeyframeId next_keyframe_ = 1;
   PointId next_point_ = 1;
 };

@@ -2,6 +2,7 @@
 // The entities of the sparse map (DESIGN §3 "map", §5: by value, linked by typed ids).
 #include <cstdint>
 #include <map>
+#include <string>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
@@ -14,6 +15,7 @@ namespace dspslam::map {
 /// Ids start at 1; 0 means "none". Keyframes and points are numbered separately.
 using KeyframeId = uint64_t;
 using PointId = uint64_t;
+using ObjectId = uint64_t;
 inline constexpr uint64_t kNoId = 0;
 
 struct Keyframe {
@@ -46,6 +48,32 @@ struct MapPoint {
   int segment = 0;
 
   double FoundRatio() const { return visible > 0 ? double(found) / visible : 0.0; }
+};
+
+/// One observation of an object: the keyframe that saw it.
+struct ObjectObservation {
+  KeyframeId keyframe = kNoId;
+  int frame_index = 0;
+  int num_points = 0;  ///< LiDAR points of the object in that keyframe
+  bool has_mask = false;
+};
+
+/// An object of the map (paper Alg. 1/2): inserted at once as a placeholder from its 3D box,
+/// completed when its reconstruction (pose, scale, shape code, mesh) comes back.
+struct MapObject {
+  ObjectId id = kNoId;
+  std::string cls;
+  int segment = 0;
+  geometry::SE3 T_world_obj;     ///< metric pose, object frame DESIGN §5 (x forward, z up)
+  double scale = 1.0;            ///< metres per normalised shape unit (mesh × scale = metres)
+  geometry::Vec3 dimensions = geometry::Vec3::Zero();  ///< box it started from: l, w, h (m)
+  Eigen::VectorXf code;          ///< shape code (empty until reconstructed)
+  std::vector<ObjectObservation> observations;
+  bool reconstructed = false;
+  bool moving = false;           ///< moved between observations: kept out of static landmarks
+  int version = 0;               ///< of the last reconstruction applied
+  std::vector<Eigen::Vector3f> mesh_vertices;  ///< metric object frame
+  std::vector<Eigen::Vector3i> mesh_faces;
 };
 
 }  // namespace dspslam::map

@@ -1,1 +1,1 @@
-dspslam_module(mapping DEPS map optim)
+dspslam_module(mapping DEPS map optim objects)

@@ -50,16 +50,16 @@ void LocalMapper::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-bool LocalMapper::Push(KeyframeId kf) {
+bool LocalMapper::Push(KeyframeJob job) {
   ++busy_;
-  if (queue_.Push(kf)) return true;
+  if (queue_.Push(std::move(job))) return true;
   --busy_;
   return false;
 }
 
 void LocalMapper::Run() {
-  while (std::optional<KeyframeId> kf = queue_.Pop()) {
-    ProcessKeyframe(*kf);
+  while (std::optional<KeyframeJob> job = queue_.Pop()) {
+    ProcessKeyframe(*job);
     --busy_;
   }
 }
@@ -69,7 +69,8 @@ std::vector<MappingTimes> LocalMapper::times() const {
   return times_;
 }
 
-void LocalMapper::ProcessKeyframe(KeyframeId kf) {
+void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
+  const KeyframeId kf = job.keyframe;
   core::Timer total, stage;
   MappingTimes t;
   if (auto k = map_->GetKeyframe(kf)) t.frame_index = k->frame_index;
@@ -84,6 +85,24 @@ void LocalMapper::ProcessKeyframe(KeyframeId kf) {
   stage.Restart();
   t.culled_keyframes = CullKeyframes(kf);
   t.cull_keyframes_ms = stage.ElapsedMs();
+  stage.Restart();
+  if (objects_ != nullptr) {
+    // The object front end sees the keyframe after BA (its pose is the best there is), with a
+    // snapshot of what it needs; the keyframe may be culled meanwhile without harm.
+    if (std::optional<map::Keyframe> k = map_->GetKeyframe(kf)) {
+      objects::KeyframeObjectsInput in;
+      in.keyframe = kf;
+      in.frame_index = k->frame_index;
+      in.segment = k->segment;
+      in.T_world_cam = k->T_world_cam;
+      in.points_cam = job.points_cam;
+      in.detections_2d = job.detections_2d;
+      objects_->ProcessKeyframe(in);
+    } else {
+      objects_->IntegrateResults();
+    }
+  }
+  t.objects_ms = stage.ElapsedMs();
   t.total_ms = total.ElapsedMs();
   std::lock_guard lock(times_mutex_);
   times_.push_back(t);

@@ -13,6 +13,7 @@
 #include "camera/camera_model.h"
 #include "core/bounded_queue.h"
 #include "map/map.h"
+#include "objects/object_front_end.h"
 #include "optim/bundle_adjustment.h"
 
 namespace dspslam::mapping {
@@ -34,10 +35,19 @@ struct MappingOptions {
   void Check() const;
 };
 
+/// A keyframe handed to the mapper, with what only the tracker had: its deskewed LiDAR points and
+/// the frame's 2D detections (for the object front end; both may be empty).
+struct KeyframeJob {
+  map::KeyframeId keyframe = map::kNoId;
+  std::vector<geometry::Vec3> points_cam;
+  std::vector<detect::Detection2D> detections_2d;
+};
+
 /// Per-keyframe timings (milliseconds) for stats.json.
 struct MappingTimes {
   int frame_index = 0;
-  double cull_points_ms = 0, triangulate_ms = 0, ba_ms = 0, cull_keyframes_ms = 0, total_ms = 0;
+  double cull_points_ms = 0, triangulate_ms = 0, ba_ms = 0, cull_keyframes_ms = 0, objects_ms = 0,
+         total_ms = 0;
   int new_points = 0, culled_points = 0, culled_keyframes = 0, ba_outliers = 0;
 };
 
@@ -54,12 +64,14 @@ class LocalMapper {
   /// Processes what is queued, then joins the thread.
   void Stop();
   /// Queues a keyframe (blocks while the queue is full). False after Stop().
-  bool Push(map::KeyframeId kf);
+  bool Push(KeyframeJob job);
+  /// Objects: the front end runs after local BA on every keyframe (not owned; may be null).
+  void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end) { objects_ = front_end; }
   /// Whether the mapper has nothing queued or running (for the tracker's keyframe decision).
   bool idle() const { return busy_.load() == 0; }
 
   /// The whole per-keyframe work, in the calling thread (synchronous mode, and the thread body).
-  void ProcessKeyframe(map::KeyframeId kf);
+  void ProcessKeyframe(const KeyframeJob& job);
 
   std::vector<MappingTimes> times() const;
 
@@ -73,7 +85,8 @@ class LocalMapper {
   std::shared_ptr<const camera::CameraModel> camera_;
   MappingOptions options_;
   map::Map* map_;
-  core::BoundedQueue<map::KeyframeId> queue_;
+  core::BoundedQueue<KeyframeJob> queue_;
+  objects::ObjectFrontEnd* objects_ = nullptr;
   std::atomic<int> busy_{0};
   std::thread thread_;
   std::deque<map::PointId> recent_;  // points created lately, checked by CullRecentPoints

@@ -1,1 +1,1 @@
-dspslam_module(objects DEPS detect shape optim)
+dspslam_module(objects DEPS detect shape optim map)

@@ -47,6 +47,18 @@ System::System(std::shared_ptr<const camera::CameraModel> camera,
       mapper_(camera, options.mapping, &map_),
       queue_(options.input_queue_capacity) {
   options_.Check();
+  if (options_.objects && options_.objects->enabled) {
+    if (!lidar) throw std::invalid_argument("System: objects need a LiDAR (the 3D detector)");
+    objects::FrontEndOptions fe = options_.front_end;
+    if (options_.mode == RunMode::kSync) fe.pool.workers = 0;  // deterministic: inline (SR)
+    objects_ = std::make_unique<objects::ObjectFrontEnd>(camera, lidar->T_cam_lidar,
+                                                         *options_.objects, fe, &map_);
+    mapper_.SetObjectFrontEnd(objects_.get());
+  }
+}
+
+objects::FrontEndStats System::ObjectStats() const {
+  return objects_ ? objects_->stats() : objects::FrontEndStats{};
 }
 
 System::~System() { Stop(); }
@@ -65,10 +77,11 @@ void System::AddScan(lidar::LidarScan scan) {
   }
 }
 
-bool System::AddFrame(tracking::FrameInput frame) {
+bool System::AddFrame(tracking::FrameInput frame, std::vector<detect::Detection2D> detections) {
   ++frames_received_;
+  FrameEvent event{std::move(frame), std::move(detections)};
   if (options_.mode == RunMode::kSync) {
-    Handle(std::move(frame));
+    Handle(std::move(event));
     return true;
   }
   if (options_.mode == RunMode::kRealtime && frames_waiting_.load() > 0) {
@@ -76,7 +89,7 @@ bool System::AddFrame(tracking::FrameInput frame) {
     return false;
   }
   ++frames_waiting_;
-  queue_.Push(std::move(frame));
+  queue_.Push(std::move(event));
   return true;
 }
 
@@ -89,15 +102,17 @@ void System::Handle(Event event) {
     tracker_.AddScan(std::move(*scan));
     return;
   }
-  const auto& frame = std::get<tracking::FrameInput>(event);
+  auto& fe = std::get<FrameEvent>(event);
   if (options_.mode != RunMode::kSync) --frames_waiting_;
   const bool sync = options_.mode == RunMode::kSync;
-  tracking::TrackResult r = tracker_.Track(frame, sync || mapper_.idle());
+  tracking::TrackResult r = tracker_.Track(fe.frame, sync || mapper_.idle());
   if (r.new_keyframe != map::kNoId) {
+    mapping::KeyframeJob job{r.new_keyframe, std::move(r.keyframe_points),
+                             std::move(fe.detections)};
     if (sync) {
-      mapper_.ProcessKeyframe(r.new_keyframe);
+      mapper_.ProcessKeyframe(job);
     } else {
-      mapper_.Push(r.new_keyframe);
+      mapper_.Push(std::move(job));
     }
   }
   {
@@ -113,6 +128,7 @@ void System::Stop() {
   queue_.Close();
   if (thread_.joinable()) thread_.join();
   mapper_.Stop();
+  if (objects_) objects_->Finish();
 }
 
 std::vector<FrameRecord> System::Frames() const {

@@ -35,6 +35,9 @@ struct SystemOptions {
   tracking::TrackingOptions tracking;  ///< features, depth, tracking thresholds
   mapping::MappingOptions mapping;     ///< local mapping and BA
   int input_queue_capacity = 8;        ///< sensor events waiting for the tracker
+  /// Objects (paper Alg. 1/2): set to map objects (needs LiDAR for the 3D detector).
+  std::optional<objects::ObjectsOptions> objects;
+  objects::FrontEndOptions front_end;  ///< detector, reconstruction workers (0: SR)
 
   void Check() const;
 };
@@ -72,8 +75,9 @@ class System {
   void Start();
   /// Feeds one scan (never dropped). Events must come in time order (camera clock).
   void AddScan(lidar::LidarScan scan);
-  /// Feeds one frame. Returns false when realtime mode dropped it.
-  bool AddFrame(tracking::FrameInput frame);
+  /// Feeds one frame with its 2D detections (may be empty). Returns false when realtime mode
+  /// dropped it.
+  bool AddFrame(tracking::FrameInput frame, std::vector<detect::Detection2D> detections = {});
   /// Processes everything queued, then joins the threads. Idempotent.
   void Stop();
 
@@ -81,19 +85,26 @@ class System {
   std::vector<FrameRecord> Frames() const;
   SystemStats Stats() const;
   std::vector<mapping::MappingTimes> MappingTimes() const { return mapper_.times(); }
+  /// The object front end's figures (empty without objects).
+  objects::FrontEndStats ObjectStats() const;
   const map::Map& map() const { return map_; }
   const SystemOptions& options() const { return options_; }
   /// Frames processed so far (for progress lines; thread-safe).
   int frames_done() const { return frames_done_.load(); }
 
  private:
-  using Event = std::variant<tracking::FrameInput, lidar::LidarScan>;
+  struct FrameEvent {
+    tracking::FrameInput frame;
+    std::vector<detect::Detection2D> detections;
+  };
+  using Event = std::variant<FrameEvent, lidar::LidarScan>;
   void Run();
   void Handle(Event event);
 
   SystemOptions options_;
   map::Map map_;
   tracking::Tracker tracker_;
+  std::unique_ptr<objects::ObjectFrontEnd> objects_;
   mapping::LocalMapper mapper_;
   core::BoundedQueue<Event> queue_;
   std::thread thread_;

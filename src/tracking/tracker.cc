@@ -42,7 +42,8 @@ struct Tracker::FrameData {
   std::vector<bool> matched;
   SE3 T_world_cam;
   std::optional<features::FeatureGrid> grid;
-  bool deskewed = false;  // LiDAR points were moved to the image time with a known motion
+  bool deskewed = false;         // LiDAR points were moved to the image time with a known motion
+  std::vector<Vec3> points_cam;  // those LiDAR points (camera frame)
 
   int size() const { return features.size(); }
   // The camera-frame point of keypoint i from its LiDAR depth (z along the optical axis).
@@ -116,6 +117,7 @@ void Tracker::ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackRe
     f->deskewed = motion_known_;
   }
   f->depth = depth_.Associate(raw, rectified, points_cam);
+  f->points_cam = std::move(points_cam);
   for (int i = 0; i < n; ++i) {
     if (f->depth[i].valid()) ++r->num_depth;
   }
@@ -222,6 +224,7 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
       if (ids[i] != kNoId) last_.points[i] = ids[i];
     }
   }
+  if (r.new_keyframe != kNoId) r.keyframe_points = std::move(f.points_cam);
   r.times.total_ms = total.ElapsedMs();
   return r;
 }
@@ -239,6 +242,7 @@ bool Tracker::StartSegment(const FrameInput& input, FrameData* f, const SE3& T_w
   std::fill(f->points.begin(), f->points.end(), kNoId);
   f->T_world_cam = T_world_cam;
   r->new_keyframe = InsertKeyframe(input, *f);
+  r->keyframe_points = f->points_cam;
   reference_ = r->new_keyframe;
   reference_tracked_ = usable;
   frames_since_keyframe_ = 0;

@@ -54,6 +54,9 @@ struct TrackResult {
   map::KeyframeId new_keyframe = map::kNoId;  ///< set when this frame became a keyframe
   int num_features = 0, num_depth = 0, num_matches = 0, num_inliers = 0;
   StageTimes times;
+  /// When this frame became a keyframe: its LiDAR points, camera frame, deskewed to the image
+  /// time (the object front end detects objects in them). Empty otherwise.
+  std::vector<geometry::Vec3> keyframe_points;
 };
 
 class Tracker {

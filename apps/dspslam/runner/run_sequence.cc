@@ -11,7 +11,9 @@
 #include "core/files.h"
 #include "core/timing.h"
 #include "io/coco_rle.h"
+#include "io/detection_files.h"
 #include "io/trajectory_io.h"
+#include "shape/mesh.h"
 
 namespace dspslam::runner {
 
@@ -106,6 +108,15 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     input.index = pending->index;
     input.t_ns = pending->t_ns;
     input.image = std::move(pending->image);
+    std::vector<detect::Detection2D> detections;
+    if (!options.detections_dir.empty()) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06d.json", input.index);
+      const std::filesystem::path file = options.detections_dir / name;
+      if (std::filesystem::exists(file)) {
+        detections = io::ReadDetections2D(file, input.image.cols, input.image.rows);
+      }
+    }
     if (!options.movable_masks_dir.empty()) {
       char name[32];
       std::snprintf(name, sizeof(name), "%06d.json", input.index);
@@ -114,7 +125,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
                           input.image.cols, input.image.rows);
     }
     pending.reset();
-    sys.AddFrame(std::move(input));
+    sys.AddFrame(std::move(input), std::move(detections));
     ++fed;
     if (options.progress && fed % 10 == 0) {
       const double s =
@@ -147,6 +158,8 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   out.mapping = sys.MappingTimes();
   out.keyframes = sys.map().Keyframes();
   out.points = sys.map().Points();
+  out.objects = sys.map().Objects();
+  out.object_stats = sys.ObjectStats();
   return out;
 }
 
@@ -226,6 +239,26 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                          {"ms", f.track.times.total_ms}});
   }
   j["per_frame"] = std::move(per_frame);
+  if (!out.objects.empty() || out.object_stats.keyframes > 0) {
+    // The paper's efficiency columns (REFERENCE §1 "Efficiency table").
+    const objects::FrontEndStats& o = out.object_stats;
+    int reconstructed = 0;
+    for (const map::MapObject& m : out.objects) reconstructed += m.reconstructed;
+    std::vector<double> obj_ms;
+    for (const mapping::MappingTimes& m : out.mapping) obj_ms.push_back(m.objects_ms);
+    j["objects"] = {{"map_objects", out.objects.size()},
+                    {"reconstructed", reconstructed},
+                    {"keyframes", o.keyframes},
+                    {"candidates", o.candidates},
+                    {"associated", o.associated},
+                    {"created", o.created},
+                    {"culled", o.culled},
+                    {"reconstructions", o.reconstructions},
+                    {"detection_ms", SummaryJson(o.detection_ms)},
+                    {"object_latency_ms", SummaryJson(o.object_latency_ms)},
+                    {"object_compute_ms", SummaryJson(o.object_compute_ms)},
+                    {"mapper_objects_ms", SummaryJson(obj_ms)}};
+  }
   return j;
 }
 
@@ -250,6 +283,51 @@ void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir) {
       os << line;
     }
   });
+  if (!out.objects.empty()) {
+    nlohmann::ordered_json objects = nlohmann::ordered_json::array();
+    for (const map::MapObject& o : out.objects) {
+      const geometry::Mat4 T = o.T_world_obj.Matrix();
+      nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+      for (int r = 0; r < 4; ++r) rows.push_back({T(r, 0), T(r, 1), T(r, 2), T(r, 3)});
+      nlohmann::ordered_json obs = nlohmann::ordered_json::array();
+      for (const map::ObjectObservation& ob : o.observations) {
+        obs.push_back({{"keyframe", ob.keyframe},
+                       {"frame", ob.frame_index},
+                       {"points", ob.num_points},
+                       {"mask", ob.has_mask}});
+      }
+      nlohmann::ordered_json e = {
+          {"id", o.id},
+          {"class", o.cls},
+          {"state", o.reconstructed ? "reconstructed" : "placeholder"},
+          {"T_world_obj", rows},
+          {"scale", o.scale},
+          {"dimensions", {o.dimensions.x(), o.dimensions.y(), o.dimensions.z()}},
+          {"code", std::vector<float>(o.code.data(), o.code.data() + o.code.size())},
+          {"observations", obs},
+          {"moving", o.moving}};
+      if (!o.mesh_faces.empty()) {
+        char name[32];
+        std::snprintf(name, sizeof(name), "meshes/%06llu.ply",
+                      static_cast<unsigned long long>(o.id));
+        shape::Mesh mesh;
+        mesh.vertices = o.mesh_vertices;
+        mesh.triangles = o.mesh_faces;
+        std::filesystem::create_directories(dir / "meshes");
+        shape::WritePly(mesh, dir / name);
+        e["mesh"] = name;
+      }
+      objects.push_back(std::move(e));
+    }
+    nlohmann::ordered_json doc = {
+        {"format_version", 1},
+        {"frame",
+         "SLAM world = first tracked camera (x right, y down, z forward); object frames: "
+         "DESIGN §5 (x forward, y left, z up); meshes in the metric object frame"},
+        {"objects", std::move(objects)}};
+    core::WriteFileAtomically(dir / "objects.json",
+                              [&](std::ostream& os) { os << doc.dump(1) << "\n"; });
+  }
   core::WriteFileAtomically(dir / "stats.json",
                             [&](std::ostream& os) { os << StatsJson(out).dump(2) << "\n"; });
 }

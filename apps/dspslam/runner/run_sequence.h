@@ -22,6 +22,9 @@ struct RunOptions {
   /// detections/2d/): keypoints on masks of movable classes are kept out of tracking and the
   /// map (TrackingOptions::ignore_movable). Empty: no masks.
   std::filesystem::path movable_masks_dir;
+  /// Folder of per-frame 2D detections handed to the object front end (same format; empty:
+  /// none, objects then come from the 3D detector alone and use the surface term only).
+  std::filesystem::path detections_dir;
   /// Classes whose masks count as movable.
   std::vector<std::string> movable_classes = {"car",     "bus",        "truck", "motorcycle",
                                               "bicycle", "pedestrian", "person"};
@@ -35,6 +38,8 @@ struct RunOutput {
   std::vector<mapping::MappingTimes> mapping;
   std::vector<map::Keyframe> keyframes;
   std::vector<map::MapPoint> points;
+  std::vector<map::MapObject> objects;
+  objects::FrontEndStats object_stats;
   double wall_s = 0;     ///< from the first event to the end of Stop()
   int frames_total = 0;  ///< camera frames fed (including dropped ones)
   std::string mode;
@@ -57,8 +62,9 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
 /// The trajectory of the tracked frames (T_world_cam), in frame order.
 io::Trajectory TrackedTrajectory(const RunOutput& out);
 
-/// Writes trajectory.tum, trajectory.kitti (tracked frames), keyframes.tum, map_points.ply and
-/// stats.json into `dir` (created). Each file is written atomically.
+/// Writes trajectory.tum, trajectory.kitti (tracked frames), keyframes.tum, map_points.ply,
+/// stats.json and, with objects, objects.json and meshes/<id>.ply into `dir` (created). Each file
+/// is written atomically.
 void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir);
 
 }  // namespace dspslam::runner

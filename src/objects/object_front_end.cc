@@ -1,0 +1,257 @@
+#include "objects/object_front_end.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "camera/mask_rectification.h"
+#include "core/timing.h"
+#include "objects/map_association.h"
+#include "objects/matching_2d3d.h"
+#include "shape/box_init.h"
+
+namespace dspslam::objects {
+
+using geometry::SE3;
+using geometry::Vec3;
+
+void FrontEndOptions::Check() const {
+  pool.Check();
+  detector.Check();
+  auto fail = [](const std::string& what) { throw std::invalid_argument("FrontEnd: " + what); };
+  if (box_margin_m < 0) fail("box_margin_m must be >= 0");
+  if (max_points_per_task < 10) fail("max_points_per_task must be >= 10");
+  if (refine_every < 1) fail("refine_every must be >= 1");
+  if (cull_after_keyframes < 1) fail("cull_after_keyframes must be >= 1");
+  if (mesh_resolution < 0) fail("mesh_resolution must be >= 0");
+}
+
+ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera,
+                               const SE3& T_cam_lidar, ObjectsOptions objects,
+                               const FrontEndOptions& options, map::Map* map)
+    : camera_(std::move(camera)),
+      T_cam_lidar_(T_cam_lidar),
+      registry_(std::move(objects)),
+      options_(options),
+      map_(map),
+      detector_(options.detector),
+      pool_(options.pool) {
+  options_.Check();
+  // Fisheye masks are rectified into a virtual pinhole before the points are projected there
+  // (paper, "Object Candidate Generation"); a pinhole camera uses its raw masks directly.
+  if (camera_->options().type == camera::CameraType::kKannalaBrandt8) {
+    virtual_ = std::make_unique<camera::VirtualPinhole>(camera_);
+  }
+}
+
+// The box frame (x forward, y left, z up after the yaw about the LiDAR's z) in the camera.
+static SE3 BoxInCamera(const detect::Detection3D& d, const SE3& T_cam_lidar) {
+  const Eigen::AngleAxisd yaw(d.yaw, Vec3::UnitZ());
+  return T_cam_lidar * SE3(yaw.toRotationMatrix(), d.centre);
+}
+
+void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
+  core::Timer timer;
+  pool_.Pause();  // Alg. 2: detection has priority over reconstruction
+  // 3D candidates: the LiDAR detector on the keyframe's deskewed points, in the LiDAR frame.
+  const SE3 T_lidar_cam = T_cam_lidar_.Inverse();
+  std::vector<Vec3> points_lidar;
+  points_lidar.reserve(in.points_cam.size());
+  for (const Vec3& p : in.points_cam) points_lidar.push_back(T_lidar_cam * p);
+  std::vector<detect::Detection3D> dets3d;
+  for (detect::Detection3D& d : detector_.Detect(points_lidar)) {
+    if (registry_.Passes(d)) dets3d.push_back(std::move(d));
+  }
+  std::vector<std::vector<Vec3>> box_points(dets3d.size());
+  for (size_t i = 0; i < points_lidar.size(); ++i) {
+    for (size_t k = 0; k < dets3d.size(); ++k) {
+      if (dets3d[k].Contains(points_lidar[i], options_.box_margin_m)) {
+        box_points[k].push_back(in.points_cam[i]);
+        break;
+      }
+    }
+  }
+  // 2D–3D matching (Alg. 1 line 3) when masks are given.
+  std::vector<int> mask_of(dets3d.size(), -1);
+  std::vector<detect::Detection2D> dets2d;
+  for (const detect::Detection2D& d : in.detections_2d) {
+    if (registry_.Passes(d)) dets2d.push_back(d);
+  }
+  if (!dets2d.empty() && !dets3d.empty()) {
+    const camera::CameraModel& projection =
+        virtual_ ? static_cast<const camera::CameraModel&>(virtual_->pinhole()) : *camera_;
+    if (virtual_) {
+      for (detect::Detection2D& d : dets2d)
+        d.mask = camera::RectifyMaskByContour(d.mask, *virtual_);
+    }
+    std::vector<ProjectedDetection3D> projected;
+    for (size_t k = 0; k < dets3d.size(); ++k) {
+      projected.push_back({dets3d[k].cls, ProjectToPixels(box_points[k], projection)});
+    }
+    const MatchingResult m = MatchDetections(projected, ToMaskViews(dets2d), registry_);
+    for (const MaskMatch& match : m.matches) mask_of[match.det3d] = match.det2d;
+  }
+  if (options_.require_mask) {
+    // With a 2D detector only matched pairs are valid candidates (Alg. 1 line 3: D_valid).
+    std::vector<detect::Detection3D> kept;
+    std::vector<std::vector<Vec3>> kept_points;
+    std::vector<int> kept_masks;
+    for (size_t k = 0; k < dets3d.size(); ++k) {
+      if (mask_of[k] < 0) continue;
+      kept.push_back(std::move(dets3d[k]));
+      kept_points.push_back(std::move(box_points[k]));
+      kept_masks.push_back(mask_of[k]);
+    }
+    dets3d = std::move(kept);
+    box_points = std::move(kept_points);
+    mask_of = std::move(kept_masks);
+  }
+  // Class-aware map association (Alg. 1 lines 5–10) against this segment's objects.
+  std::vector<ObjectCandidate> candidates;
+  std::vector<SE3> T_cam_box(dets3d.size());
+  for (size_t k = 0; k < dets3d.size(); ++k) {
+    T_cam_box[k] = BoxInCamera(dets3d[k], T_cam_lidar_);
+    candidates.push_back({dets3d[k].cls, in.T_world_cam * T_cam_box[k].translation(),
+                          static_cast<int>(box_points[k].size())});
+  }
+  std::vector<MapObjectState> states;
+  for (const map::MapObject& o : map_->Objects()) {
+    if (o.segment == in.segment) states.push_back({o.id, o.cls, o.T_world_obj.translation(), true});
+  }
+  const Vec3 up_world = in.T_world_cam.rotation() * Vec3(0, -1, 0);
+  const AssociationResult assoc = AssociateWithMap(states, candidates, registry_, up_world);
+  pool_.Resume();
+  {
+    std::lock_guard lock(stats_mutex_);
+    stats_.detection_ms.push_back(timer.ElapsedMs());
+    ++stats_.keyframes;
+    stats_.candidates += static_cast<int>(candidates.size());
+    stats_.associated += static_cast<int>(assoc.associations.size());
+    stats_.created += static_cast<int>(assoc.new_objects.size());
+  }
+
+  auto make_task = [&](map::ObjectId id, int k) {
+    ObjectRecord& rec = records_[id];
+    ReconstructionTask task;
+    task.object_id = id;
+    task.version = ++rec.version;
+    task.cls = dets3d[k].cls;
+    task.decoder = registry_.Decoder(task.cls);
+    task.optimizer = registry_.OptimizerOptions(task.cls);
+    shape::ShapeObservation obs;
+    const std::vector<Vec3>& pts = box_points[k];
+    const size_t step = std::max<size_t>(1, pts.size() / options_.max_points_per_task);
+    for (size_t i = 0; i < pts.size(); i += step) obs.points.push_back(pts[i]);
+    task.problem.observations.push_back(std::move(obs));
+    task.problem.up_ref = Vec3(0, -1, 0);  // the camera's up
+    task.box = {T_cam_box[k], dets3d[k].dimensions};
+    task.mesh_resolution = options_.mesh_resolution;
+    rec.T_world_ref = in.T_world_cam;
+    rec.observations_since_task = 0;
+    return task;
+  };
+  std::vector<ReconstructionTask> tasks;
+  for (const ObjectAssociation& a : assoc.associations) {
+    const int k = a.candidate;
+    const map::ObjectObservation obs{in.keyframe, in.frame_index,
+                                     static_cast<int>(box_points[k].size()), mask_of[k] >= 0};
+    std::optional<map::MapObject> object;
+    map_->EditObject(a.object_id, [&](map::MapObject& o) {
+      o.observations.push_back(obs);
+      // A static object is re-detected within a few decimetres; one that moved by more than a
+      // metre is moving and must not anchor anything (DESIGN §2).
+      if ((o.T_world_obj.translation() - candidates[k].position).norm() > 1.0) {
+        o.moving = true;
+        o.T_world_obj = in.T_world_cam * T_cam_box[k];
+      }
+      object = o;
+    });
+    ObjectRecord& rec = records_[a.object_id];
+    if (!object || object->moving || ++rec.observations_since_task < options_.refine_every) {
+      continue;
+    }
+    ReconstructionTask task = make_task(a.object_id, k);
+    if (object->reconstructed) {
+      // Later keyframes refine the pose with the code fixed (REFERENCE §5).
+      const SE3 T_ref_obj = in.T_world_cam.Inverse() * object->T_world_obj;
+      task.previous_T_obj_ref = shape::NormalisedPose(T_ref_obj, object->scale);
+      task.previous_code = object->code;
+    }
+    tasks.push_back(std::move(task));
+  }
+  for (int k : assoc.new_objects) {
+    if (static_cast<int>(box_points[k].size()) < registry_.Get(dets3d[k].cls).min_points_create) {
+      continue;
+    }
+    // Alg. 2: the object enters the map at once as a placeholder from its 3D box.
+    map::MapObject o;
+    o.cls = dets3d[k].cls;
+    o.segment = in.segment;
+    o.T_world_obj = in.T_world_cam * T_cam_box[k];
+    o.dimensions = dets3d[k].dimensions;
+    o.observations.push_back(
+        {in.keyframe, in.frame_index, static_cast<int>(box_points[k].size()), mask_of[k] >= 0});
+    const map::ObjectId id = map_->AddObject(std::move(o));
+    records_[id].created_at = stats_.keyframes;
+    tasks.push_back(make_task(id, k));
+  }
+  // Spurious objects (DESIGN §2 "culling"): never seen again since their first keyframe.
+  for (const MapObjectState& s : states) {
+    auto rec = records_.find(s.id);
+    if (rec == records_.end() ||
+        stats_.keyframes - rec->second.created_at < options_.cull_after_keyframes) {
+      continue;
+    }
+    const std::optional<map::MapObject> o = map_->GetObject(s.id);
+    if (o && o->observations.size() == 1) {
+      map_->EraseObject(s.id);
+      records_.erase(rec);
+      std::lock_guard lock(stats_mutex_);
+      ++stats_.culled;
+    }
+  }
+  for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));
+  IntegrateResults();
+}
+
+int ObjectFrontEnd::IntegrateResults() {
+  int applied = 0;
+  for (ReconstructionResult& r : pool_.Drain()) {
+    {
+      std::lock_guard lock(stats_mutex_);
+      stats_.object_latency_ms.push_back(r.latency_ms);
+      stats_.object_compute_ms.push_back(r.compute_ms);
+      ++stats_.reconstructions;
+    }
+    auto rec = records_.find(r.object_id);
+    if (!r.ok || rec == records_.end() || r.version != rec->second.version) continue;  // stale
+    const SE3 T_world_obj = rec->second.T_world_ref * r.shape.T_ref_obj();
+    const double scale = r.shape.scale;
+    map_->EditObject(r.object_id, [&](map::MapObject& o) {
+      if (o.moving) return;
+      o.T_world_obj = T_world_obj;
+      o.scale = scale;
+      o.code = r.shape.code;
+      o.reconstructed = true;
+      o.version = r.version;
+      o.mesh_vertices.clear();
+      for (const Eigen::Vector3f& v : r.mesh.vertices) {
+        o.mesh_vertices.push_back(v * static_cast<float>(scale));
+      }
+      o.mesh_faces = r.mesh.triangles;
+    });
+    ++applied;
+  }
+  return applied;
+}
+
+void ObjectFrontEnd::Finish() {
+  pool_.Stop();
+  IntegrateResults();
+}
+
+FrontEndStats ObjectFrontEnd::stats() const {
+  std::lock_guard lock(stats_mutex_);
+  return stats_;
+}
+
+}  // namespace dspslam::objects

@@ -1,0 +1,93 @@
+#pragma once
+// The object front end of a keyframe (paper Alg. 1; DESIGN §2 "Object front end"): 3D boxes
+// (classical LiDAR detector on the keyframe's deskewed points) and 2D instances (masks) →
+// per-class thresholds → fisheye masks rectified → global greedy 2D–3D matching → class-aware
+// map association → observations of known objects, and placeholders for new ones inserted at
+// once from their 3D box with a reconstruction task (Alg. 2). Results are integrated without
+// blocking. Called from the LocalMapper thread.
+#include <memory>
+#include <vector>
+
+#include "camera/camera_model.h"
+#include "camera/virtual_pinhole.h"
+#include "detect/detection.h"
+#include "detect/lidar_detector.h"
+#include "map/map.h"
+#include "objects/class_registry.h"
+#include "objects/reconstruction_pool.h"
+
+namespace dspslam::objects {
+
+/// What the front end needs of one keyframe (a snapshot: values, no references into the map).
+struct KeyframeObjectsInput {
+  map::KeyframeId keyframe = map::kNoId;
+  int frame_index = 0;
+  int segment = 0;
+  geometry::SE3 T_world_cam;
+  std::vector<geometry::Vec3> points_cam;          ///< LiDAR points deskewed to the image time
+  std::vector<detect::Detection2D> detections_2d;  ///< raw-image masks (may be empty)
+};
+
+struct FrontEndOptions {
+  ReconstructionPoolOptions pool;         ///< workers (0: synchronous reconstruction, SR)
+  detect::LidarDetectorOptions detector;  ///< the classical 3D detector
+  double box_margin_m = 0.15;             ///< points within this of a box belong to it
+  int max_points_per_task = 250;          ///< surface-term points per observation (subsampled)
+  int refine_every = 3;                   ///< re-run a pose refinement every N observations
+  int mesh_resolution = 32;               ///< online marching cubes grid (REFERENCE §5)
+  /// A 2D detector runs (masks come with the frames): only boxes matched to a mask become
+  /// candidates (paper Alg. 1: D_valid); without one, every 3D box is a candidate.
+  bool require_mask = false;
+  /// Spurious objects: one seen in no keyframe but its first after this many keyframes is
+  /// removed (a false detection is rarely repeated; a real object near the route is).
+  int cull_after_keyframes = 4;
+  void Check() const;
+};
+
+/// The paper's efficiency columns (ms unless said).
+struct FrontEndStats {
+  std::vector<double> detection_ms;       ///< detection + matching + association per keyframe
+  std::vector<double> object_latency_ms;  ///< submit → result, per reconstruction
+  std::vector<double> object_compute_ms;
+  int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
+};
+
+class ObjectFrontEnd {
+ public:
+  /// `map` must outlive the front end; `T_cam_lidar` maps LiDAR points into the camera.
+  ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera,
+                 const geometry::SE3& T_cam_lidar, ObjectsOptions objects,
+                 const FrontEndOptions& options, map::Map* map);
+
+  /// Alg. 1 for one keyframe; submits reconstruction tasks; integrates finished results.
+  void ProcessKeyframe(const KeyframeObjectsInput& input);
+  /// Applies finished reconstructions to the map without waiting (Alg. 2: drain the results).
+  int IntegrateResults();
+  /// Waits for every task, integrates everything, stops the workers.
+  void Finish();
+
+  FrontEndStats stats() const;
+  const ClassRegistry& registry() const { return registry_; }
+
+ private:
+  struct ObjectRecord {  // front-end bookkeeping per object (not map state)
+    int version = 0;
+    int observations_since_task = 0;
+    int created_at = 0;         // keyframe count of the front end when created
+    geometry::SE3 T_world_ref;  // reference camera of the last task
+  };
+
+  std::shared_ptr<const camera::CameraModel> camera_;
+  std::unique_ptr<camera::VirtualPinhole> virtual_;  // set for fisheye cameras (mask rectification)
+  geometry::SE3 T_cam_lidar_;
+  ClassRegistry registry_;
+  FrontEndOptions options_;
+  map::Map* map_;
+  detect::LidarDetector detector_;
+  ReconstructionPool pool_;
+  std::map<map::ObjectId, ObjectRecord> records_;
+  mutable std::mutex stats_mutex_;
+  FrontEndStats stats_;
+};
+
+}  // namespace dspslam::objects
