@@ -13,6 +13,7 @@
 #include "camera/camera_model.h"
 #include "core/error.h"
 #include "eval/lidar_odometry.h"
+#include "eval/object_metrics.h"
 #include "eval/trajectory_report.h"
 #include "io/trajectory_io.h"
 #include "runner/run_sequence.h"
@@ -208,6 +209,40 @@ TEST(RunSequence, LostTrackingStartsANewSegment) {
           .norm();
   std::printf("lost for 5 frames: end point off by %.3f m after the new segment\n", jump);
   EXPECT_LT(jump, 0.5);
+}
+
+// The object layer end to end on the tiny preset (6 objects, 4 seen in >= 3 keyframes within
+// 25 m): simulated masks, the classical LiDAR detector, association, reconstruction; then
+// `dspslam eval objects`' library against the ground truth. Measured: 4 of 4 found, classes
+// right, position median 0.21 m, Chamfer median 1.6 % of the diagonal; the bounds leave one
+// object of margin and twice the errors.
+TEST(RunSequence, ObjectsOnTinyPreset) {
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+  runner::RunOptions options;
+  options.system.mode = system::RunMode::kSync;
+  options.system.objects = objects::ObjectsOptions{};
+  options.system.objects->enabled = true;
+  options.system.objects->decoder_dir = testing::SourceDir().string();
+  options.system.front_end.require_mask = true;
+  options.detections_dir = TinySequence() / "detections" / "2d";
+  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
+  testing::TempDir dir;
+  runner::WriteRunOutputs(out, dir.path() / "out");
+  ASSERT_TRUE(std::filesystem::exists(dir.path() / "out" / "objects.json"));
+  const eval::ObjectReport r = eval::EvaluateObjects(eval::ReadObjectGroundTruth(TinySequence()),
+                                                     eval::ReadObjectEstimate(dir.path() / "out"));
+  std::printf(
+      "objects: %d counted, %d matched, %d estimated, %d duplicates, position median "
+      "%.3f m, Chamfer median %.2f %%\n",
+      r.overall.gt_counted, r.overall.matched, r.overall.estimated, r.overall.duplicates,
+      r.overall.position_error_m.median, r.overall.chamfer_percent.median);
+  ASSERT_GE(r.overall.gt_counted, 3);
+  EXPECT_GE(r.overall.matched, r.overall.gt_counted - 1);
+  EXPECT_EQ(r.overall.duplicates, 0);
+  EXPECT_EQ(r.overall.class_correct, r.overall.matched);
+  EXPECT_LE(r.overall.position_error_m.median, 0.45);
+  EXPECT_LE(r.overall.chamfer_percent.median, 3.5);
+  for (const map::MapObject& o : out.objects) EXPECT_TRUE(o.reconstructed) << o.id;
 }
 
 TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
