@@ -21,6 +21,7 @@ void FrontEndOptions::Check() const {
   if (box_margin_m < 0) fail("box_margin_m must be >= 0");
   if (max_points_per_task < 10) fail("max_points_per_task must be >= 10");
   if (refine_every < 1) fail("refine_every must be >= 1");
+  if (max_views < 1) fail("max_views must be >= 1");
   if (cull_after_keyframes < 1) fail("cull_after_keyframes must be >= 1");
   if (mesh_resolution < 0) fail("mesh_resolution must be >= 0");
 }
@@ -137,11 +138,26 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     task.cls = dets3d[k].cls;
     task.decoder = registry_.Decoder(task.cls);
     task.optimizer = registry_.OptimizerOptions(task.cls);
+    // The L-shape box of the LiDAR detector does not know front from back (its yaw is ±180°
+    // ambiguous), so the flip check picks the lower energy without the margin that favours the
+    // box's own heading (a margin suits detectors that estimate the heading).
+    task.optimizer.flip_margin = 0.0;
+    // The object's recent views (this keyframe's and up to max_views − 1 before), each in its
+    // own camera, tied to this keyframe's camera (the task's reference frame): more sides of
+    // the object than one view shows, which is what tells its front from its back.
     shape::ShapeObservation obs;
     const std::vector<Vec3>& pts = box_points[k];
     const size_t step = std::max<size_t>(1, pts.size() / options_.max_points_per_task);
     for (size_t i = 0; i < pts.size(); i += step) obs.points.push_back(pts[i]);
-    task.problem.observations.push_back(std::move(obs));
+    rec.views.push_back({in.T_world_cam, obs.points});
+    while (static_cast<int>(rec.views.size()) > options_.max_views) rec.views.pop_front();
+    const SE3 T_ref_world = in.T_world_cam.Inverse();
+    for (const auto& [T_world_cam, points] : rec.views) {
+      shape::ShapeObservation view;
+      view.T_ref_cam = T_ref_world * T_world_cam;
+      view.points = points;
+      task.problem.observations.push_back(std::move(view));
+    }
     task.problem.up_ref = Vec3(0, -1, 0);  // the camera's up
     task.box = {T_cam_box[k], dets3d[k].dimensions};
     task.mesh_resolution = options_.mesh_resolution;
@@ -170,11 +186,16 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       continue;
     }
     ReconstructionTask task = make_task(a.object_id, k);
-    if (object->reconstructed) {
-      // Later keyframes refine the pose with the code fixed (REFERENCE §5).
+    if (object->reconstructed && static_cast<int>(rec.views.size()) != options_.max_views) {
+      // Later keyframes refine the pose with the code fixed (REFERENCE §5). When the views
+      // first reach max_views, pose and shape are optimised again from the current estimate
+      // with the flip check, over all of them.
       const SE3 T_ref_obj = in.T_world_cam.Inverse() * object->T_world_obj;
       task.previous_T_obj_ref = shape::NormalisedPose(T_ref_obj, object->scale);
       task.previous_code = object->code;
+    }
+    if (!task.previous_T_obj_ref && object->reconstructed) {
+      task.box = {in.T_world_cam.Inverse() * object->T_world_obj, object->dimensions};
     }
     tasks.push_back(std::move(task));
   }

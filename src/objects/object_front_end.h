@@ -5,6 +5,7 @@
 // map association → observations of known objects, and placeholders for new ones inserted at
 // once from their 3D box with a reconstruction task (Alg. 2). Results are integrated without
 // blocking. Called from the LocalMapper thread.
+#include <deque>
 #include <memory>
 #include <vector>
 
@@ -33,7 +34,8 @@ struct FrontEndOptions {
   detect::LidarDetectorOptions detector;  ///< the classical 3D detector
   double box_margin_m = 0.15;             ///< points within this of a box belong to it
   int max_points_per_task = 250;          ///< surface-term points per observation (subsampled)
-  int refine_every = 3;                   ///< re-run a pose refinement every N observations
+  int refine_every = 2;                   ///< re-run a reconstruction every N observations
+  int max_views = 4;                      ///< recent views an object's tasks use
   int mesh_resolution = 32;               ///< online marching cubes grid (REFERENCE §5)
   /// A 2D detector runs (masks come with the frames): only boxes matched to a mask become
   /// candidates (paper Alg. 1: D_valid); without one, every 3D box is a candidate.
@@ -75,6 +77,7 @@ class ObjectFrontEnd {
     int observations_since_task = 0;
     int created_at = 0;         // keyframe count of the front end when created
     geometry::SE3 T_world_ref;  // reference camera of the last task
+    std::deque<std::pair<geometry::SE3, std::vector<geometry::Vec3>>> views;  // T_world_cam, points
   };
 
   std::shared_ptr<const camera::CameraModel> camera_;
