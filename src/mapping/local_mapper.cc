@@ -103,6 +103,7 @@ void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
     }
   }
   t.objects_ms = stage.ElapsedMs();
+  if (frames_done_) t.latency_frames = std::max(0, frames_done_() - job.frames_at_push);
   t.total_ms = total.ElapsedMs();
   std::lock_guard lock(times_mutex_);
   times_.push_back(t);

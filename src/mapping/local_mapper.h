@@ -5,6 +5,7 @@
 // runs the same work inline for the synchronous mode.
 #include <atomic>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -41,6 +42,7 @@ struct KeyframeJob {
   map::KeyframeId keyframe = map::kNoId;
   std::vector<geometry::Vec3> points_cam;
   std::vector<detect::Detection2D> detections_2d;
+  int frames_at_push = 0;  ///< frames tracked when the keyframe was handed over
 };
 
 /// Per-keyframe timings (milliseconds) for stats.json.
@@ -49,6 +51,9 @@ struct MappingTimes {
   double cull_points_ms = 0, triangulate_ms = 0, ba_ms = 0, cull_keyframes_ms = 0, objects_ms = 0,
          total_ms = 0;
   int new_points = 0, culled_points = 0, culled_keyframes = 0, ba_outliers = 0;
+  /// Keyframe BA latency (paper's efficiency table): frames tracked while the mapper was busy
+  /// with this keyframe, from its hand-over to the end of its processing.
+  int latency_frames = 0;
 };
 
 class LocalMapper {
@@ -67,6 +72,8 @@ class LocalMapper {
   bool Push(KeyframeJob job);
   /// Objects: the front end runs after local BA on every keyframe (not owned; may be null).
   void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end) { objects_ = front_end; }
+  /// How many frames have been tracked so far (for MappingTimes::latency_frames).
+  void SetFrameCounter(std::function<int()> frames_done) { frames_done_ = std::move(frames_done); }
   /// Whether the mapper has nothing queued or running (for the tracker's keyframe decision).
   bool idle() const { return busy_.load() == 0; }
 
@@ -87,6 +94,7 @@ class LocalMapper {
   map::Map* map_;
   core::BoundedQueue<KeyframeJob> queue_;
   objects::ObjectFrontEnd* objects_ = nullptr;
+  std::function<int()> frames_done_;
   std::atomic<int> busy_{0};
   std::thread thread_;
   std::deque<map::PointId> recent_;  // points created lately, checked by CullRecentPoints

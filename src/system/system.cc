@@ -55,6 +55,7 @@ System::System(std::shared_ptr<const camera::CameraModel> camera,
                                                          *options_.objects, fe, &map_);
     mapper_.SetObjectFrontEnd(objects_.get());
   }
+  mapper_.SetFrameCounter([this] { return frames_done_.load(); });
 }
 
 objects::FrontEndStats System::ObjectStats() const {
@@ -108,7 +109,7 @@ void System::Handle(Event event) {
   tracking::TrackResult r = tracker_.Track(fe.frame, sync || mapper_.idle());
   if (r.new_keyframe != map::kNoId) {
     mapping::KeyframeJob job{r.new_keyframe, std::move(r.keyframe_points),
-                             std::move(fe.detections)};
+                             std::move(fe.detections), frames_done_.load() + 1};
     if (sync) {
       mapper_.ProcessKeyframe(job);
     } else {

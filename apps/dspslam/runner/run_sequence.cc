@@ -244,8 +244,11 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
     const objects::FrontEndStats& o = out.object_stats;
     int reconstructed = 0;
     for (const map::MapObject& m : out.objects) reconstructed += m.reconstructed;
-    std::vector<double> obj_ms;
-    for (const mapping::MappingTimes& m : out.mapping) obj_ms.push_back(m.objects_ms);
+    std::vector<double> obj_ms, latency_frames;
+    for (const mapping::MappingTimes& m : out.mapping) {
+      obj_ms.push_back(m.objects_ms);
+      latency_frames.push_back(m.latency_frames);
+    }
     j["objects"] = {{"map_objects", out.objects.size()},
                     {"reconstructed", reconstructed},
                     {"keyframes", o.keyframes},
@@ -257,7 +260,8 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                     {"detection_ms", SummaryJson(o.detection_ms)},
                     {"object_latency_ms", SummaryJson(o.object_latency_ms)},
                     {"object_compute_ms", SummaryJson(o.object_compute_ms)},
-                    {"mapper_objects_ms", SummaryJson(obj_ms)}};
+                    {"mapper_objects_ms", SummaryJson(obj_ms)},
+                    {"keyframe_ba_latency_frames", SummaryJson(latency_frames)}};
   }
   return j;
 }
