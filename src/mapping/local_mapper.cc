@@ -57,6 +57,16 @@ bool LocalMapper::Push(KeyframeJob job) {
   return false;
 }
 
+void LocalMapper::SetObjectFrontEnd(objects::ObjectFrontEnd* front_end) {
+  objects_ = front_end;
+  if (objects_ != nullptr) {
+    objects_->SetResultCallback([this] {
+      ++busy_;
+      if (!queue_.TryPush(KeyframeJob{})) --busy_;  // full: the next keyframe drains them
+    });
+  }
+}
+
 void LocalMapper::Run() {
   while (std::optional<KeyframeJob> job = queue_.Pop()) {
     ProcessKeyframe(*job);
@@ -71,6 +81,10 @@ std::vector<MappingTimes> LocalMapper::times() const {
 
 void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
   const KeyframeId kf = job.keyframe;
+  if (kf == kNoId) {  // a wake-up from the reconstruction pool
+    if (objects_ != nullptr) objects_->IntegrateResults();
+    return;
+  }
   core::Timer total, stage;
   MappingTimes t;
   if (auto k = map_->GetKeyframe(kf)) t.frame_index = k->frame_index;

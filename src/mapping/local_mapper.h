@@ -71,7 +71,9 @@ class LocalMapper {
   /// Queues a keyframe (blocks while the queue is full). False after Stop().
   bool Push(KeyframeJob job);
   /// Objects: the front end runs after local BA on every keyframe (not owned; may be null).
-  void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end) { objects_ = front_end; }
+  /// Finished reconstructions wake the mapper (a job without keyframe) so they reach the map
+  /// at once (Alg. 2: the mapper drains the results without blocking).
+  void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end);
   /// How many frames have been tracked so far (for MappingTimes::latency_frames).
   void SetFrameCounter(std::function<int()> frames_done) { frames_done_ = std::move(frames_done); }
   /// Whether the mapper has nothing queued or running (for the tracker's keyframe decision).

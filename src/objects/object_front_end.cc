@@ -62,9 +62,19 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   for (detect::Detection3D& d : detector_.Detect(points_lidar)) {
     if (registry_.Passes(d)) dets3d.push_back(std::move(d));
   }
+  // Points of each box: a bounding-circle test in the ground plane first (one multiply-add
+  // per box), the oriented box test only for the few points that pass it.
   std::vector<std::vector<Vec3>> box_points(dets3d.size());
+  std::vector<double> radius_sq(dets3d.size());
+  for (size_t k = 0; k < dets3d.size(); ++k) {
+    const double r = 0.5 * dets3d[k].dimensions.head<2>().norm() + options_.box_margin_m;
+    radius_sq[k] = r * r;
+  }
   for (size_t i = 0; i < points_lidar.size(); ++i) {
     for (size_t k = 0; k < dets3d.size(); ++k) {
+      const double dx = points_lidar[i].x() - dets3d[k].centre.x();
+      const double dy = points_lidar[i].y() - dets3d[k].centre.y();
+      if (dx * dx + dy * dy > radius_sq[k]) continue;
       if (dets3d[k].Contains(points_lidar[i], options_.box_margin_m)) {
         box_points[k].push_back(in.points_cam[i]);
         break;
@@ -230,6 +240,8 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       ++stats_.culled;
     }
   }
+  const auto created = std::chrono::steady_clock::now();
+  for (const ReconstructionTask& t : tasks) records_[t.object_id].task_created = created;
   for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));
   IntegrateResults();
 }
@@ -237,14 +249,20 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
 int ObjectFrontEnd::IntegrateResults() {
   int applied = 0;
   for (ReconstructionResult& r : pool_.Drain()) {
+    auto rec = records_.find(r.object_id);
+    const bool current = rec != records_.end() && r.version == rec->second.version;
     {
       std::lock_guard lock(stats_mutex_);
-      stats_.object_latency_ms.push_back(r.latency_ms);
+      if (current) {
+        stats_.object_latency_ms.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
+                                                      rec->second.task_created)
+                .count());
+      }
       stats_.object_compute_ms.push_back(r.compute_ms);
       ++stats_.reconstructions;
     }
-    auto rec = records_.find(r.object_id);
-    if (!r.ok || rec == records_.end() || r.version != rec->second.version) continue;  // stale
+    if (!r.ok || !current) continue;  // stale: a newer task of the object is on its way
     const SE3 T_world_obj = rec->second.T_world_ref * r.shape.T_ref_obj();
     const double scale = r.shape.scale;
     map_->EditObject(r.object_id, [&](map::MapObject& o) {

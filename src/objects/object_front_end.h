@@ -5,7 +5,9 @@
 // map association → observations of known objects, and placeholders for new ones inserted at
 // once from their 3D box with a reconstruction task (Alg. 2). Results are integrated without
 // blocking. Called from the LocalMapper thread.
+#include <chrono>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -48,8 +50,10 @@ struct FrontEndOptions {
 
 /// The paper's efficiency columns (ms unless said).
 struct FrontEndStats {
-  std::vector<double> detection_ms;       ///< detection + matching + association per keyframe
-  std::vector<double> object_latency_ms;  ///< submit → result, per reconstruction
+  std::vector<double> detection_ms;  ///< detection + matching + association per keyframe
+  /// Object latency (paper's table): from the keyframe's detection creating the task (the
+  /// placeholder or the new observation entering the map) to its result being in the map.
+  std::vector<double> object_latency_ms;
   std::vector<double> object_compute_ms;
   int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
 };
@@ -65,6 +69,10 @@ class ObjectFrontEnd {
   void ProcessKeyframe(const KeyframeObjectsInput& input);
   /// Applies finished reconstructions to the map without waiting (Alg. 2: drain the results).
   int IntegrateResults();
+  /// Called when a worker finishes a result (asynchronous mode), e.g. to wake the mapper.
+  void SetResultCallback(std::function<void()> on_result) {
+    pool_.SetResultCallback(std::move(on_result));
+  }
   /// Waits for every task, integrates everything, stops the workers.
   void Finish();
 
@@ -75,8 +83,9 @@ class ObjectFrontEnd {
   struct ObjectRecord {  // front-end bookkeeping per object (not map state)
     int version = 0;
     int observations_since_task = 0;
-    int created_at = 0;         // keyframe count of the front end when created
-    geometry::SE3 T_world_ref;  // reference camera of the last task
+    int created_at = 0;  // keyframe count of the front end when created
+    std::chrono::steady_clock::time_point task_created;  // of the latest version
+    geometry::SE3 T_world_ref;                           // reference camera of the last task
     std::deque<std::pair<geometry::SE3, std::vector<geometry::Vec3>>> views;  // T_world_cam, points
   };
 

@@ -179,6 +179,7 @@ void ReconstructionPool::Work() {
     results_.Push(std::move(result));
     // After the push, so that pending() == 0 implies every result is in the queue.
     --pending_;
+    if (on_result_) on_result_();
   }
 }
 

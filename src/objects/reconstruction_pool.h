@@ -19,6 +19,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -97,6 +98,9 @@ class ReconstructionPool {
   /// one result. Synchronous mode throws std::length_error when the result queue is full (the
   /// caller would otherwise wait for itself to drain).
   bool Submit(ReconstructionTask task);
+  /// Called by a worker after each result it pushes (e.g. to wake the mapper so it drains the
+  /// results at once). Set before the first Submit(); must not block.
+  void SetResultCallback(std::function<void()> on_result) { on_result_ = std::move(on_result); }
   /// Every result finished so far, without blocking.
   std::vector<ReconstructionResult> Drain();
   /// Detection priority: workers start no new task until Resume() (a running one finishes).
@@ -123,6 +127,7 @@ class ReconstructionPool {
   bool paused_ = false;    ///< guarded by pause_mutex_
   bool stopping_ = false;  ///< guarded by pause_mutex_; overrides paused_ (Stop drains the queue)
   std::vector<std::thread> workers_;
+  std::function<void()> on_result_;
   std::mutex stop_mutex_;  ///< serialises Stop() calls
   bool stopped_ = false;   ///< guarded by stop_mutex_
 };

@@ -108,8 +108,8 @@ void System::Handle(Event event) {
   const bool sync = options_.mode == RunMode::kSync;
   tracking::TrackResult r = tracker_.Track(fe.frame, sync || mapper_.idle());
   if (r.new_keyframe != map::kNoId) {
-    mapping::KeyframeJob job{r.new_keyframe, std::move(r.keyframe_points),
-                             std::move(fe.detections), frames_done_.load() + 1};
+    mapping::KeyframeJob job{r.new_keyframe, std::move(r.keyframe_points), std::move(fe.detections),
+                             frames_done_.load() + 1};
     if (sync) {
       mapper_.ProcessKeyframe(job);
     } else {
