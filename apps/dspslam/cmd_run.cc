@@ -24,7 +24,7 @@ struct RunArgs {
   std::string movable_masks;
   double virtual_fov_deg = 0;
   bool objects = false;
-  std::string detections;
+  std::string detections, detections_3d;
   int workers = 2;
   bool no_movable_masks = false;
   int camera = -1;
@@ -93,6 +93,12 @@ void Run(const RunArgs& args) {
       options.system.objects->decoder_dir = FindModelsDir();
     }
     options.system.front_end.pool.workers = args.workers;
+    if (!args.detections_3d.empty()) {
+      options.detections_3d_dir = args.detections_3d;
+      if (!std::filesystem::is_directory(options.detections_3d_dir)) {
+        core::ThrowInputError("--detections-3d " + args.detections_3d, "not a folder");
+      }
+    }
     if (!args.detections.empty()) {
       options.detections_dir = args.detections;
       options.system.front_end.require_mask = true;
@@ -159,6 +165,9 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--detections", args->detections,
                   "folder of per-frame 2D detections (<frame>.json, COCO RLE masks) for the "
                   "objects' 2D-3D matching, e.g. a simulated sequence's detections/2d");
+  cmd->add_option("--detections-3d", args->detections_3d,
+                  "folder of per-scan 3D detections (<scan>.json, LiDAR frame, e.g. a simulated "
+                  "sequence's detections/3d) used instead of the classical LiDAR detector");
   cmd->add_option("--workers", args->workers,
                   "reconstruction workers (0: synchronous reconstruction in the mapper)")
       ->capture_default_str();

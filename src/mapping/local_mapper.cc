@@ -111,6 +111,7 @@ void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
       in.T_world_cam = k->T_world_cam;
       in.points_cam = job.points_cam;
       in.detections_2d = job.detections_2d;
+      if (job.has_detections_3d) in.detections_3d = job.detections_3d;
       objects_->ProcessKeyframe(in);
     } else {
       objects_->IntegrateResults();

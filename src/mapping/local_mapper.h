@@ -43,6 +43,10 @@ struct KeyframeJob {
   std::vector<geometry::Vec3> points_cam;
   std::vector<detect::Detection2D> detections_2d;
   int frames_at_push = 0;  ///< frames tracked when the keyframe was handed over
+  // 3D boxes from a file (see KeyframeObjectsInput); a flag rather than std::optional because
+  // g++ 12 warns falsely (-Wuninitialized) on moving an optional vector through the queue.
+  bool has_detections_3d = false;
+  std::vector<detect::Detection3D> detections_3d;
 };
 
 /// Per-keyframe timings (milliseconds) for stats.json.

@@ -59,8 +59,10 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   points_lidar.reserve(in.points_cam.size());
   for (const Vec3& p : in.points_cam) points_lidar.push_back(T_lidar_cam * p);
   std::vector<detect::Detection3D> dets3d;
-  for (detect::Detection3D& d : detector_.Detect(points_lidar)) {
-    if (registry_.Passes(d)) dets3d.push_back(std::move(d));
+  const std::vector<detect::Detection3D> raw3d =
+      in.detections_3d ? *in.detections_3d : detector_.Detect(points_lidar);
+  for (const detect::Detection3D& d : raw3d) {
+    if (registry_.Passes(d)) dets3d.push_back(d);
   }
   // Points of each box: a bounding-circle test in the ground plane first (one multiply-add
   // per box), the oriented box test only for the few points that pass it.

@@ -9,6 +9,7 @@
 #include <deque>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "camera/camera_model.h"
@@ -29,6 +30,9 @@ struct KeyframeObjectsInput {
   geometry::SE3 T_world_cam;
   std::vector<geometry::Vec3> points_cam;          ///< LiDAR points deskewed to the image time
   std::vector<detect::Detection2D> detections_2d;  ///< raw-image masks (may be empty)
+  /// 3D boxes from a file (LiDAR frame, moved to the image time); unset: the classical LiDAR
+  /// detector runs on points_cam.
+  std::optional<std::vector<detect::Detection3D>> detections_3d;
 };
 
 struct FrontEndOptions {

@@ -102,8 +102,17 @@ void ObjectsOptions::Check() const {
 }
 
 std::vector<ClassOptions> ObjectsOptions::DefaultClasses() {
-  return {MakeClass("car", 4.56, 1.83, 0.5), MakeClass("bus", 11.17, 2.52, 0.5),
-          MakeClass("motorcycle", 2.07, 0.73, 0.3), MakeClass("pedestrian", 0.63, 0.44, 0.3)};
+  // DSP-SLAM's 25 / 50 points to associate / create were set for cars; a pedestrian's LiDAR
+  // footprint is a tenth of a car's (simulated demo: median 43 points per 3D detection, most
+  // below 50), so the thin classes get thresholds in proportion.
+  ClassOptions motorcycle = MakeClass("motorcycle", 2.07, 0.73, 0.3);
+  motorcycle.min_points_associate = 15;
+  motorcycle.min_points_create = 30;
+  ClassOptions pedestrian = MakeClass("pedestrian", 0.63, 0.44, 0.3);
+  pedestrian.min_points_associate = 10;
+  pedestrian.min_points_create = 20;
+  return {MakeClass("car", 4.56, 1.83, 0.5), MakeClass("bus", 11.17, 2.52, 0.5), motorcycle,
+          pedestrian};
 }
 
 std::optional<ClassOptions> ObjectsOptions::DefaultClass(std::string_view name) {

@@ -1,6 +1,8 @@
 #include "system/system.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 
 namespace dspslam::system {
@@ -43,10 +45,11 @@ System::System(std::shared_ptr<const camera::CameraModel> camera,
                std::optional<lidar::LidarOptions> lidar, const SystemOptions& options)
     : options_(options),
       map_(MapOptionsFor(options)),
-      tracker_(camera, std::move(lidar), options.tracking, &map_),
+      tracker_(camera, lidar, options.tracking, &map_),
       mapper_(camera, options.mapping, &map_),
       queue_(options.input_queue_capacity) {
   options_.Check();
+  lidar_ = lidar;
   if (options_.objects && options_.objects->enabled) {
     if (!lidar) throw std::invalid_argument("System: objects need a LiDAR (the 3D detector)");
     objects::FrontEndOptions fe = options_.front_end;
@@ -70,12 +73,38 @@ void System::Start() {
   thread_ = std::thread([this] { Run(); });
 }
 
-void System::AddScan(lidar::LidarScan scan) {
+void System::AddScan(lidar::LidarScan scan,
+                     std::optional<std::vector<detect::Detection3D>> detections) {
+  ScanEvent event{std::move(scan), detections.has_value(),
+                  detections ? std::move(*detections) : std::vector<detect::Detection3D>{}};
   if (options_.mode == RunMode::kSync) {
-    Handle(std::move(scan));
+    Handle(std::move(event));
   } else {
-    queue_.Push(std::move(scan));
+    queue_.Push(std::move(event));
   }
+}
+
+std::optional<std::vector<detect::Detection3D>> System::BoxesFor(
+    const tracking::TrackResult& r) const {
+  if (scan_boxes_.empty() || !lidar_) return std::nullopt;
+  const auto nearest =
+      std::min_element(scan_boxes_.begin(), scan_boxes_.end(), [&](const auto& a, const auto& b) {
+        return std::llabs(a.first - r.t_ns) < std::llabs(b.first - r.t_ns);
+      });
+  // A box seen at the scan time t_s is where the camera at t_s saw it; the camera at the image
+  // time sees it through T_cam(t_img)_cam(t_s) = Exp(ξ (t_s − t_img)) (constant velocity).
+  const geometry::SE3 T_cimg_cscan = r.motion.Relative((nearest->first - r.t_ns) * 1e-9);
+  const geometry::SE3& T_cam_lidar = lidar_->T_cam_lidar;
+  const geometry::SE3 T_move = T_cam_lidar.Inverse() * T_cimg_cscan * T_cam_lidar;
+  std::vector<detect::Detection3D> out = nearest->second;
+  for (detect::Detection3D& d : out) {
+    const geometry::SE3 T_box =
+        T_move * geometry::SE3(Eigen::AngleAxisd(d.yaw, geometry::Vec3::UnitZ()).toRotationMatrix(),
+                               d.centre);
+    d.centre = T_box.translation();
+    d.yaw = std::atan2(T_box.rotation()(1, 0), T_box.rotation()(0, 0));
+  }
+  return out;
 }
 
 bool System::AddFrame(tracking::FrameInput frame, std::vector<detect::Detection2D> detections) {
@@ -99,8 +128,13 @@ void System::Run() {
 }
 
 void System::Handle(Event event) {
-  if (auto* scan = std::get_if<lidar::LidarScan>(&event)) {
-    tracker_.AddScan(std::move(*scan));
+  if (auto* se = std::get_if<ScanEvent>(&event)) {
+    if (se->has_detections && lidar_) {
+      const int64_t t = se->scan.t_ns + std::llround(lidar_->time_offset_s * 1e9);
+      scan_boxes_.emplace_back(t, std::move(se->detections));
+      while (scan_boxes_.size() > 4) scan_boxes_.pop_front();
+    }
+    tracker_.AddScan(std::move(se->scan));
     return;
   }
   auto& fe = std::get<FrameEvent>(event);
@@ -108,8 +142,15 @@ void System::Handle(Event event) {
   const bool sync = options_.mode == RunMode::kSync;
   tracking::TrackResult r = tracker_.Track(fe.frame, sync || mapper_.idle());
   if (r.new_keyframe != map::kNoId) {
-    mapping::KeyframeJob job{r.new_keyframe, std::move(r.keyframe_points), std::move(fe.detections),
-                             frames_done_.load() + 1};
+    mapping::KeyframeJob job;
+    job.keyframe = r.new_keyframe;
+    job.points_cam = std::move(r.keyframe_points);
+    job.detections_2d = std::move(fe.detections);
+    job.frames_at_push = frames_done_.load() + 1;
+    if (std::optional<std::vector<detect::Detection3D>> boxes = BoxesFor(r)) {
+      job.has_detections_3d = true;
+      job.detections_3d = std::move(*boxes);
+    }
     if (sync) {
       mapper_.ProcessKeyframe(job);
     } else {

@@ -9,6 +9,7 @@
 //  - sync:     every stage runs inline in the caller's thread, in order: deterministic.
 // The system never reads files (apps feed it from a reader; DESIGN §3).
 #include <atomic>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -73,8 +74,11 @@ class System {
 
   /// Starts the threads (no-op in sync mode).
   void Start();
-  /// Feeds one scan (never dropped). Events must come in time order (camera clock).
-  void AddScan(lidar::LidarScan scan);
+  /// Feeds one scan (never dropped) and, optionally, the 3D boxes detected in it (LiDAR frame
+  /// at the scan time; used for keyframes instead of the classical detector). Events must come
+  /// in time order (camera clock).
+  void AddScan(lidar::LidarScan scan,
+               std::optional<std::vector<detect::Detection3D>> detections = std::nullopt);
   /// Feeds one frame with its 2D detections (may be empty). Returns false when realtime mode
   /// dropped it.
   bool AddFrame(tracking::FrameInput frame, std::vector<detect::Detection2D> detections = {});
@@ -97,7 +101,14 @@ class System {
     tracking::FrameInput frame;
     std::vector<detect::Detection2D> detections;
   };
-  using Event = std::variant<FrameEvent, lidar::LidarScan>;
+  struct ScanEvent {
+    lidar::LidarScan scan;
+    bool has_detections = false;  // (not std::optional: see mapping::KeyframeJob)
+    std::vector<detect::Detection3D> detections;
+  };
+  using Event = std::variant<FrameEvent, ScanEvent>;
+  /// The boxes of the scan nearest the keyframe time, moved to the image time.
+  std::optional<std::vector<detect::Detection3D>> BoxesFor(const tracking::TrackResult& r) const;
   void Run();
   void Handle(Event event);
 
@@ -115,6 +126,8 @@ class System {
   bool stopped_ = false;
   mutable std::mutex results_mutex_;
   std::vector<tracking::TrackResult> results_;
+  std::optional<lidar::LidarOptions> lidar_;
+  std::deque<std::pair<int64_t, std::vector<detect::Detection3D>>> scan_boxes_;  // camera clock
 };
 
 }  // namespace dspslam::system

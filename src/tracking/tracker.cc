@@ -225,6 +225,7 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
     }
   }
   if (r.new_keyframe != kNoId) r.keyframe_points = std::move(f.points_cam);
+  r.motion = motion_;
   r.times.total_ms = total.ElapsedMs();
   return r;
 }

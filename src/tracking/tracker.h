@@ -57,6 +57,9 @@ struct TrackResult {
   /// When this frame became a keyframe: its LiDAR points, camera frame, deskewed to the image
   /// time (the object front end detects objects in them). Empty otherwise.
   std::vector<geometry::Vec3> keyframe_points;
+  /// The motion estimate after this frame (body twist per second), e.g. to move boxes detected
+  /// in a scan to the image time.
+  lidar::CameraMotion motion;
 };
 
 class Tracker {

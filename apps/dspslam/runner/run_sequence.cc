@@ -140,7 +140,15 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
       const int64_t t_scan = scan->t_ns + lidar_offset_ns;
       if (pending && t_scan > pending->t_ns + lookahead_ns) hand_over_frame();
       wait_until(t_scan);
-      sys.AddScan(std::move(*scan));
+      std::optional<std::vector<detect::Detection3D>> boxes;
+      if (!options.detections_3d_dir.empty()) {
+        char name[32];
+        std::snprintf(name, sizeof(name), "%06d.json", scan->index);
+        const std::filesystem::path file = options.detections_3d_dir / name;
+        boxes = std::filesystem::exists(file) ? io::ReadDetections3D(file)
+                                              : std::vector<detect::Detection3D>{};
+      }
+      sys.AddScan(std::move(*scan), std::move(boxes));
       continue;
     }
     if (pending) hand_over_frame();

@@ -25,6 +25,9 @@ struct RunOptions {
   /// Folder of per-frame 2D detections handed to the object front end (same format; empty:
   /// none, objects then come from the 3D detector alone and use the surface term only).
   std::filesystem::path detections_dir;
+  /// Folder of per-scan 3D detections (`<scan>.json` in the LiDAR frame, e.g. a simulated
+  /// sequence's detections/3d; or KITTI label files): used instead of the classical detector.
+  std::filesystem::path detections_3d_dir;
   /// Classes whose masks count as movable.
   std::vector<std::string> movable_classes = {"car",     "bus",        "truck", "motorcycle",
                                               "bicycle", "pedestrian", "person"};

@@ -245,6 +245,43 @@ TEST(RunSequence, ObjectsOnTinyPreset) {
   for (const map::MapObject& o : out.objects) EXPECT_TRUE(o.reconstructed) << o.id;
 }
 
+// The same on the first 4 s of the demo preset with the simulator's 2D and 3D detections
+// (realistic noise: misses, false positives, mask erosion/dilation, box noise, class confusion)
+// instead of the classical detector: the setting for its object bars.
+TEST(RunSequence, ObjectsOnDemoStartWithSimulatedDetections) {
+  const std::filesystem::path root = SimSequence("demo", 4.0);
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+  runner::RunOptions options;
+  options.system.mode = system::RunMode::kSync;
+  options.system.objects = objects::ObjectsOptions{};
+  options.system.objects->enabled = true;
+  options.system.objects->decoder_dir = testing::SourceDir().string();
+  options.system.front_end.require_mask = true;
+  options.detections_dir = root / "detections" / "2d";
+  options.detections_3d_dir = root / "detections" / "3d";
+  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
+  testing::TempDir dir;
+  runner::WriteRunOutputs(out, dir.path() / "out");
+  const eval::ObjectReport r = eval::EvaluateObjects(eval::ReadObjectGroundTruth(root),
+                                                     eval::ReadObjectEstimate(dir.path() / "out"));
+  std::printf(
+      "demo 4 s objects: %d counted, %d matched, %d estimated, %d duplicates, %d FP, "
+      "position median %.3f m, yaw median %.2f deg, Chamfer median %.2f %%\n",
+      r.overall.gt_counted, r.overall.matched, r.overall.estimated, r.overall.duplicates,
+      r.overall.false_positives, r.overall.position_error_m.median, r.overall.yaw_error_deg.median,
+      r.overall.chamfer_percent.median);
+  // Measured: 8 counted, 5 found (on the full 20 s demo: 25 of 26), no duplicates or false
+  // positives, classes right, position median 0.32 m, Chamfer median 2.2 %. Bounds: one object
+  // and ~40 % of margin.
+  ASSERT_GE(r.overall.gt_counted, 6);
+  EXPECT_GE(r.overall.matched, 4);
+  EXPECT_EQ(r.overall.duplicates, 0);
+  EXPECT_LE(r.overall.false_positives, 1);
+  EXPECT_EQ(r.overall.class_correct, r.overall.matched);
+  EXPECT_LE(r.overall.position_error_m.median, 0.45);
+  EXPECT_LE(r.overall.chamfer_percent.median, 3.5);
+}
+
 TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
   testing::TempDir dir;
   cv::Mat car(40, 60, CV_8U, cv::Scalar(0)), sign(40, 60, CV_8U, cv::Scalar(0)),
