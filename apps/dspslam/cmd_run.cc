@@ -131,8 +131,8 @@ void Run(const RunArgs& args) {
               s.keyframes_inserted, s.map_points,
               out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0);
   std::printf(
-      "wrote %s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,stats.json}\n",
-      args.out.c_str());
+      "wrote %s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,stats.json%s}\n",
+      args.out.c_str(), out.objects.empty() ? "" : ",objects.json,meshes/");
 }
 
 }  // namespace
