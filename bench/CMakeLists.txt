@@ -42,3 +42,7 @@ target_link_libraries(bench_tracking PRIVATE dspslam_runner dspslam_sim dspslam_
 add_executable(bench_reconstruction bench_reconstruction.cc)
 target_link_libraries(bench_reconstruction PRIVATE dspslam_objects)
 target_compile_definitions(bench_reconstruction PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Doc pictures: the objects of a run drawn into one of its frames (docs/objects.md).
+add_executable(render_objects render_objects.cc)
+target_link_libraries(render_objects PRIVATE dspslam_io dspslam_shape opencv_imgcodecs nlohmann_json::nlohmann_json)
