@@ -24,7 +24,7 @@ struct RunArgs {
   std::string movable_masks;
   double virtual_fov_deg = 0;
   bool objects = false;
-  std::string detections, detections_3d;
+  std::string detections, detections_3d, matching = "global", association = "class";
   int workers = 2;
   bool no_movable_masks = false;
   int camera = -1;
@@ -93,6 +93,17 @@ void Run(const RunArgs& args) {
       options.system.objects->decoder_dir = FindModelsDir();
     }
     options.system.front_end.pool.workers = args.workers;
+    // The ablations of the paper's two changes against DSP-SLAM's baselines.
+    if (args.matching == "per-box") {
+      options.system.objects->matching = objects::MatchingMode::kPerBoxBest;
+    } else if (args.matching != "global") {
+      core::ThrowInputError("--matching " + args.matching, "expected global or per-box");
+    }
+    if (args.association == "fixed") {
+      options.system.objects->association = objects::AssociationMode::kFixedRadius;
+    } else if (args.association != "class") {
+      core::ThrowInputError("--association " + args.association, "expected class or fixed");
+    }
     if (!args.detections_3d.empty()) {
       options.detections_3d_dir = args.detections_3d;
       if (!std::filesystem::is_directory(options.detections_3d_dir)) {
@@ -168,6 +179,14 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--detections-3d", args->detections_3d,
                   "folder of per-scan 3D detections (<scan>.json, LiDAR frame, e.g. a simulated "
                   "sequence's detections/3d) used instead of the classical LiDAR detector");
+  cmd->add_option("--matching", args->matching,
+                  "2D-3D matching: global (the paper's global greedy, class-consistent) or per-box "
+                  "(DSP-SLAM's best mask per box, for the ablation)")
+      ->capture_default_str();
+  cmd->add_option("--association", args->association,
+                  "map association radius: class (r_c per class) or fixed (one 5 m radius, for "
+                  "the ablation)")
+      ->capture_default_str();
   cmd->add_option("--workers", args->workers,
                   "reconstruction workers (0: synchronous reconstruction in the mapper)")
       ->capture_default_str();

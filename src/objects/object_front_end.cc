@@ -101,7 +101,15 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       projected.push_back({dets3d[k].cls, ProjectToPixels(box_points[k], projection)});
     }
     const MatchingResult m = MatchDetections(projected, ToMaskViews(dets2d), registry_);
-    for (const MaskMatch& match : m.matches) mask_of[match.det3d] = match.det2d;
+    std::lock_guard lock(stats_mutex_);
+    for (const MaskMatch& match : m.matches) {
+      mask_of[match.det3d] = match.det2d;
+      const int a = dets3d[match.det3d].source_id, b = dets2d[match.det2d].source_id;
+      if (a > 0 && b > 0) {
+        ++stats_.pairs;
+        stats_.wrong_pairs += a != b;
+      }
+    }
   }
   if (options_.require_mask) {
     // With a 2D detector only matched pairs are valid candidates (Alg. 1 line 3: D_valid).
@@ -180,6 +188,11 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   std::vector<ReconstructionTask> tasks;
   for (const ObjectAssociation& a : assoc.associations) {
     const int k = a.candidate;
+    if (const int owner = records_[a.object_id].source_id;
+        owner > 0 && dets3d[k].source_id > 0 && owner != dets3d[k].source_id) {
+      std::lock_guard lock(stats_mutex_);
+      ++stats_.false_associations;
+    }
     const map::ObjectObservation obs{in.keyframe, in.frame_index,
                                      static_cast<int>(box_points[k].size()), mask_of[k] >= 0};
     std::optional<map::MapObject> object;
@@ -225,6 +238,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
         {in.keyframe, in.frame_index, static_cast<int>(box_points[k].size()), mask_of[k] >= 0});
     const map::ObjectId id = map_->AddObject(std::move(o));
     records_[id].created_at = stats_.keyframes;
+    records_[id].source_id = dets3d[k].source_id;
     tasks.push_back(make_task(id, k));
   }
   // Spurious objects (DESIGN §2 "culling"): never seen again since their first keyframe.

@@ -60,6 +60,10 @@ struct FrontEndStats {
   std::vector<double> object_latency_ms;
   std::vector<double> object_compute_ms;
   int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
+  // Ablation counts, from the source ids detections carry (the simulator's object ids; 0 when
+  // unknown): 2D–3D pairs whose box and mask belong to different objects, and associations of a
+  // candidate with a map object that another source object owns (the object's first source).
+  int pairs = 0, wrong_pairs = 0, false_associations = 0;
 };
 
 class ObjectFrontEnd {
@@ -88,6 +92,7 @@ class ObjectFrontEnd {
     int version = 0;
     int observations_since_task = 0;
     int created_at = 0;  // keyframe count of the front end when created
+    int source_id = 0;   // source id of the detection that created it (ablation counts)
     std::chrono::steady_clock::time_point task_created;  // of the latest version
     geometry::SE3 T_world_ref;                           // reference camera of the last task
     std::deque<std::pair<geometry::SE3, std::vector<geometry::Vec3>>> views;  // T_world_cam, points
