@@ -56,6 +56,10 @@ struct ObjectObservation {
   int frame_index = 0;
   int num_points = 0;  ///< LiDAR points of the object in that keyframe
   bool has_mask = false;
+  /// The object's pose in that keyframe's camera from a reconstruction that used it as the
+  /// reference (the camera–object measurement of joint BA).
+  bool has_pose = false;
+  geometry::SE3 T_cam_obj;
 };
 
 /// An object of the map (paper Alg. 1/2): inserted at once as a placeholder from its 3D box,
@@ -64,14 +68,14 @@ struct MapObject {
   ObjectId id = kNoId;
   std::string cls;
   int segment = 0;
-  geometry::SE3 T_world_obj;     ///< metric pose, object frame DESIGN §5 (x forward, z up)
-  double scale = 1.0;            ///< metres per normalised shape unit (mesh × scale = metres)
+  geometry::SE3 T_world_obj;  ///< metric pose, object frame DESIGN §5 (x forward, z up)
+  double scale = 1.0;         ///< metres per normalised shape unit (mesh × scale = metres)
   geometry::Vec3 dimensions = geometry::Vec3::Zero();  ///< box it started from: l, w, h (m)
-  Eigen::VectorXf code;          ///< shape code (empty until reconstructed)
+  Eigen::VectorXf code;                                ///< shape code (empty until reconstructed)
   std::vector<ObjectObservation> observations;
   bool reconstructed = false;
-  bool moving = false;           ///< moved between observations: kept out of static landmarks
-  int version = 0;               ///< of the last reconstruction applied
+  bool moving = false;  ///< moved between observations: kept out of static landmarks
+  int version = 0;      ///< of the last reconstruction applied
   std::vector<Eigen::Vector3f> mesh_vertices;  ///< metric object frame
   std::vector<Eigen::Vector3i> mesh_faces;
 };

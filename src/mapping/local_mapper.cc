@@ -261,9 +261,30 @@ int LocalMapper::LocalBundleAdjustment(KeyframeId kf) {
     }
     problem.observations.push_back(b);
   }
+  // Joint BA (paper; REFERENCE §5): static reconstructed objects seen by the window's keyframes
+  // join with camera–object relative-pose edges; their poses feed back to the map.
+  if (options_.object_edges && objects_ != nullptr) {
+    for (const map::MapObject& o : map_->Objects()) {
+      if (!o.reconstructed || o.moving) continue;
+      const int index = static_cast<int>(problem.objects.size());
+      bool added = false;
+      for (const map::ObjectObservation& ob : o.observations) {
+        auto it = kf_index.find(ob.keyframe);
+        if (!ob.has_pose || it == kf_index.end()) continue;
+        problem.object_observations.push_back({it->second, index, ob.T_cam_obj});
+        added = true;
+      }
+      if (added) problem.objects.push_back({o.id, o.T_world_obj, false});
+    }
+  }
   optim::BaOptions ba = options_.ba;
   ba.gauge_fix_first = true;
   const optim::BaResult result = optim::SolveBundleAdjustment(*camera_, &problem, ba);
+  for (const optim::BaObject& o : problem.objects) {
+    map_->EditObject(o.id, [&](map::MapObject& m) {
+      if (!m.moving) m.T_world_obj = o.T_world_obj;
+    });
+  }
   std::map<KeyframeId, SE3> poses;
   for (const optim::BaKeyframe& k : problem.keyframes) {
     if (!k.fixed) poses[k.id] = k.T_cam_world.Inverse();

@@ -20,15 +20,16 @@
 namespace dspslam::mapping {
 
 struct MappingOptions {
-  optim::BaOptions ba;                   ///< local BA iterations and χ² thresholds
-  bool local_ba = true;                  ///< run local BA per keyframe
-  int ba_free_keyframes = 10;            ///< keyframes optimised (the new one and covisible ones)
-  int ba_fixed_keyframes = 20;           ///< keyframes that see the window's points, held fixed
-  int triangulation_neighbours = 5;      ///< covisible keyframes searched for new points
-  double min_parallax_deg = 1.0;         ///< triangulated rays must differ by at least this
-  double cull_found_ratio = 0.25;        ///< recent points found in fewer of their views: erased
-  int cull_min_observations = 2;         ///< recent points seen by fewer keyframes after 2: erased
-  double keyframe_redundancy = 0.9;      ///< a keyframe whose points are this much seen by ...
+  optim::BaOptions ba;               ///< local BA iterations and χ² thresholds
+  bool local_ba = true;              ///< run local BA per keyframe
+  bool object_edges = true;          ///< joint BA: camera–object edges of reconstructed objects
+  int ba_free_keyframes = 10;        ///< keyframes optimised (the new one and covisible ones)
+  int ba_fixed_keyframes = 20;       ///< keyframes that see the window's points, held fixed
+  int triangulation_neighbours = 5;  ///< covisible keyframes searched for new points
+  double min_parallax_deg = 1.0;     ///< triangulated rays must differ by at least this
+  double cull_found_ratio = 0.25;    ///< recent points found in fewer of their views: erased
+  int cull_min_observations = 2;     ///< recent points seen by fewer keyframes after 2: erased
+  double keyframe_redundancy = 0.9;  ///< a keyframe whose points are this much seen by ...
   int keyframe_redundant_observers = 3;  ///< ... this many other keyframes is culled
   double scale_factor = 1.2;             ///< ORB pyramid scale (pixel σ per level)
   int queue_capacity = 16;               ///< keyframes waiting for the mapper

@@ -150,6 +150,14 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     stats_.created += static_cast<int>(assoc.new_objects.size());
   }
 
+  auto observation_of = [&](int k) {
+    map::ObjectObservation ob;
+    ob.keyframe = in.keyframe;
+    ob.frame_index = in.frame_index;
+    ob.num_points = static_cast<int>(box_points[k].size());
+    ob.has_mask = mask_of[k] >= 0;
+    return ob;
+  };
   auto make_task = [&](map::ObjectId id, int k) {
     ObjectRecord& rec = records_[id];
     ReconstructionTask task;
@@ -182,6 +190,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     task.box = {T_cam_box[k], dets3d[k].dimensions};
     task.mesh_resolution = options_.mesh_resolution;
     rec.T_world_ref = in.T_world_cam;
+    rec.ref_keyframe = in.keyframe;
     rec.observations_since_task = 0;
     return task;
   };
@@ -193,8 +202,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       std::lock_guard lock(stats_mutex_);
       ++stats_.false_associations;
     }
-    const map::ObjectObservation obs{in.keyframe, in.frame_index,
-                                     static_cast<int>(box_points[k].size()), mask_of[k] >= 0};
+    const map::ObjectObservation obs = observation_of(k);
     std::optional<map::MapObject> object;
     map_->EditObject(a.object_id, [&](map::MapObject& o) {
       o.observations.push_back(obs);
@@ -234,8 +242,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     o.segment = in.segment;
     o.T_world_obj = in.T_world_cam * T_cam_box[k];
     o.dimensions = dets3d[k].dimensions;
-    o.observations.push_back(
-        {in.keyframe, in.frame_index, static_cast<int>(box_points[k].size()), mask_of[k] >= 0});
+    o.observations.push_back(observation_of(k));
     const map::ObjectId id = map_->AddObject(std::move(o));
     records_[id].created_at = stats_.keyframes;
     records_[id].source_id = dets3d[k].source_id;
@@ -285,6 +292,13 @@ int ObjectFrontEnd::IntegrateResults() {
       if (o.moving) return;
       o.T_world_obj = T_world_obj;
       o.scale = scale;
+      // The measurement for joint BA: the pose in the reference keyframe's camera.
+      for (map::ObjectObservation& ob : o.observations) {
+        if (ob.keyframe == rec->second.ref_keyframe) {
+          ob.has_pose = true;
+          ob.T_cam_obj = r.shape.T_ref_obj();
+        }
+      }
       o.code = r.shape.code;
       o.reconstructed = true;
       o.version = r.version;

@@ -93,6 +93,7 @@ class ObjectFrontEnd {
     int observations_since_task = 0;
     int created_at = 0;  // keyframe count of the front end when created
     int source_id = 0;   // source id of the detection that created it (ablation counts)
+    map::KeyframeId ref_keyframe = map::kNoId;           // reference keyframe of the latest task
     std::chrono::steady_clock::time_point task_created;  // of the latest version
     geometry::SE3 T_world_ref;                           // reference camera of the last task
     std::deque<std::pair<geometry::SE3, std::vector<geometry::Vec3>>> views;  // T_world_cam, points

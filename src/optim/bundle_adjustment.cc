@@ -1,5 +1,7 @@
 #include "optim/bundle_adjustment.h"
 
+#include <ceres/numeric_diff_cost_function.h>
+
 #include <ceres/loss_function.h>
 #include <ceres/ordered_groups.h>
 #include <ceres/problem.h>
@@ -22,7 +24,28 @@ void Require(bool ok, const char* field, const char* what) {
   if (!ok) throw std::invalid_argument(std::string("BaOptions.") + field + " " + what);
 }
 
+// e = Log(Z⁻¹ · T_cam_world · T_world_obj) · √information. Numeric central differences over
+// the stored 7 numbers (Ceres chains them with the manifold's Plus Jacobian): a handful of
+// objects per window, so the cost of the numeric Jacobian is negligible next to the points.
+struct ObjectEdge {
+  geometry::SE3 Z_inv;
+  double sqrt_information = 1.0;
+  bool operator()(const double* cam, const double* obj, double* r) const {
+    const geometry::Vec6 e = (Z_inv * ParametersToPose(cam) * ParametersToPose(obj)).Log();
+    for (int i = 0; i < 6; ++i) r[i] = sqrt_information * e[i];
+    return true;
+  }
+};
+
 void CheckProblem(const BaProblem& p) {
+  for (size_t i = 0; i < p.object_observations.size(); ++i) {
+    const BaObjectObservation& o = p.object_observations[i];
+    if (o.keyframe < 0 || o.keyframe >= static_cast<int>(p.keyframes.size()) || o.object < 0 ||
+        o.object >= static_cast<int>(p.objects.size())) {
+      throw std::invalid_argument("BaProblem.object_observations[" + std::to_string(i) +
+                                  "]: keyframe or object index out of range");
+    }
+  }
   const int num_keyframes = static_cast<int>(p.keyframes.size());
   const int num_points = static_cast<int>(p.points.size());
   for (size_t i = 0; i < p.observations.size(); ++i) {
@@ -50,6 +73,9 @@ void BaOptions::Check() const {
   Require(chi2_2d > 0 && std::isfinite(chi2_2d), "chi2_2d", "must be finite and > 0");
   Require(chi2_3d > 0 && std::isfinite(chi2_3d), "chi2_3d", "must be finite and > 0");
   Require(num_threads >= 1, "num_threads", "must be >= 1");
+  Require(object_information > 0 && std::isfinite(object_information), "object_information",
+          "must be finite and > 0");
+  Require(object_chi2 > 0 && std::isfinite(object_chi2), "object_chi2", "must be finite and > 0");
 }
 
 BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
@@ -67,6 +93,32 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
   }
   std::vector<geometry::Vec3> points(ba.points.size());
   for (size_t j = 0; j < ba.points.size(); ++j) points[j] = ba.points[j].p_world;
+  std::vector<std::array<double, kPoseSize>> objects(ba.objects.size());
+  for (size_t m = 0; m < ba.objects.size(); ++m) {
+    PoseToParameters(ba.objects[m].T_world_obj, objects[m].data());
+  }
+  const size_t num_obj_obs = ba.object_observations.size();
+  const double sqrt_info = std::sqrt(options.object_information);
+  std::vector<std::unique_ptr<ceres::CostFunction>> object_costs(num_obj_obs);
+  std::vector<uint8_t> use_object(num_obj_obs, 1);
+  for (size_t i = 0; i < num_obj_obs; ++i) {
+    // Ceres' NumericDiffCostFunction takes its functor as a raw pointer and owns it.
+    object_costs[i] = std::make_unique<
+        ceres::NumericDiffCostFunction<ObjectEdge, ceres::CENTRAL, 6, kPoseSize, kPoseSize>>(
+        std::make_unique<ObjectEdge>(
+            ObjectEdge{ba.object_observations[i].T_cam_obj.Inverse(), sqrt_info})
+            .release());
+  }
+  auto object_chi2_of = [&](size_t i) {
+    const BaObjectObservation& o = ba.object_observations[i];
+    double r[6];
+    ObjectEdge{o.T_cam_obj.Inverse(), sqrt_info}(poses[o.keyframe].data(), objects[o.object].data(),
+                                                 r);
+    double chi2 = 0;
+    for (double v : r) chi2 += v * v;
+    return chi2;
+  };
+  ceres::HuberLoss huber_object(std::sqrt(options.object_chi2));
 
   std::vector<ReprojectionMeasurement> measurements(num_obs);
   for (size_t i = 0; i < num_obs; ++i) {
@@ -131,6 +183,15 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
       if (robust) loss = measurements[i].has_depth() ? &huber_3d : &huber_2d;
       p.AddResidualBlock(costs[i].get(), loss, pose, points[o.point].data());
     }
+    for (size_t i = 0; i < num_obj_obs; ++i) {
+      if (use_object[i] == 0) continue;
+      const BaObjectObservation& o = ba.object_observations[i];
+      double* pose = poses[o.keyframe].data();
+      double* object = objects[o.object].data();
+      if (!p.HasParameterBlock(pose)) p.AddParameterBlock(pose, kPoseSize, &manifold);
+      if (!p.HasParameterBlock(object)) p.AddParameterBlock(object, kPoseSize, &manifold);
+      p.AddResidualBlock(object_costs[i].get(), robust ? &huber_object : nullptr, pose, object);
+    }
     if (p.NumResidualBlocks() == 0) return false;
 
     // Schur elimination order: points first (group 0), then the poses.
@@ -146,6 +207,12 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
       if (!p.HasParameterBlock(point)) continue;
       if (ba.points[j].fixed) p.SetParameterBlockConstant(point);
       ordering->AddElementToGroup(point, 0);
+    }
+    for (size_t m = 0; m < objects.size(); ++m) {
+      double* object = objects[m].data();
+      if (!p.HasParameterBlock(object)) continue;
+      if (ba.objects[m].fixed) p.SetParameterBlockConstant(object);
+      ordering->AddElementToGroup(object, 1);  // not eliminated: few, linked to poses only
     }
     ceres::Solver::Options o = solver_options;
     o.max_num_iterations = iterations;
@@ -171,6 +238,9 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
       const std::optional<double> chi2 = chi2_of(i);
       use[i] = chi2 && *chi2 <= threshold_of(i) ? 1 : 0;
     }
+    for (size_t i = 0; i < num_obj_obs; ++i) {
+      use_object[i] = object_chi2_of(i) <= options.object_chi2 ? 1 : 0;
+    }
     if (solve(/*robust=*/false, options.refine_iterations, &second)) {
       usable = second.IsSolutionUsable();
       converged = second.termination_type == ceres::CONVERGENCE;
@@ -184,6 +254,12 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
       PoseToParameters(ba.keyframes[k].T_cam_world, poses[k].data());
     }
     for (size_t j = 0; j < points.size(); ++j) points[j] = ba.points[j].p_world;
+    for (size_t m = 0; m < objects.size(); ++m) {
+      PoseToParameters(ba.objects[m].T_world_obj, objects[m].data());
+    }
+  }
+  for (size_t i = 0; i < num_obj_obs; ++i) {
+    ba.object_observations[i].inlier = object_chi2_of(i) <= options.object_chi2;
   }
   // Final classification of every observation at the solution.
   for (size_t i = 0; i < num_obs; ++i) {
@@ -201,6 +277,9 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
     }
     for (size_t j = 0; j < points.size(); ++j) {
       if (!ba.points[j].fixed) ba.points[j].p_world = points[j];
+    }
+    for (size_t m = 0; m < objects.size(); ++m) {
+      if (!ba.objects[m].fixed) ba.objects[m].T_world_obj = ParametersToPose(objects[m].data());
     }
   }
   return result;

@@ -33,10 +33,28 @@ struct BaObservation {
   bool inlier = true;  ///< out: false when χ² exceeded the threshold at the end
 };
 
+/// An object of the window (joint BA, paper "Joint BA"): its metric pose, scale held fixed.
+struct BaObject {
+  uint64_t id = 0;
+  geometry::SE3 T_world_obj;  ///< initial value in, solution out
+  bool fixed = false;
+};
+
+/// A camera–object relative-pose measurement (REFERENCE §5): e = Log(Z⁻¹ T_cam_world T_world_obj),
+/// whitened by √information, Huber; dropped from the second pass above object_chi2.
+struct BaObjectObservation {
+  int keyframe = 0;         ///< index into BaProblem::keyframes
+  int object = 0;           ///< index into BaProblem::objects
+  geometry::SE3 T_cam_obj;  ///< Z: the object's pose in that camera, from its reconstruction
+  bool inlier = true;       ///< out
+};
+
 struct BaProblem {
   std::vector<BaKeyframe> keyframes;
   std::vector<BaPoint> points;
   std::vector<BaObservation> observations;
+  std::vector<BaObject> objects;
+  std::vector<BaObjectObservation> object_observations;
 };
 
 struct BaOptions {
@@ -46,6 +64,11 @@ struct BaOptions {
   double chi2_3d = 7.815;       ///< ... or this (with depth, 3 dof)
   int num_threads = 1;          ///< Ceres threads
   bool gauge_fix_first = true;  ///< fix keyframes[0] when no keyframe is fixed
+  /// Camera–object edges: information · I6. DSP-SLAM uses 1e3 (σ ≈ 3 cm / 2°); here the
+  /// objects' own errors are ~0.2 m (surface fits), and 1e3 made the demo ATE 4× worse, so the
+  /// default is 10 (σ ≈ 0.3 m / 18°): objects steady the cameras without pulling them.
+  double object_information = 10;
+  double object_chi2 = 12.59;  ///< χ²(6 dof, 95 %): Huber √ of this, outlier above it
 
   void Check() const;
 };

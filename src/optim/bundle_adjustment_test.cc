@@ -256,5 +256,32 @@ TEST(BaOptions, CheckRejectsBadValues) {
   expect_field(o, "num_threads");
 }
 
+// Joint BA (camera–object edges): keyframes held at the truth, the object started 0.5 m and
+// 10° off; exact measurements bring it back, and one grossly wrong measurement is flagged and
+// does not pull it (Huber in the first pass, dropped from the second).
+TEST(BundleAdjustment, ObjectEdgesRecoverTheObjectPoseAndRejectAWrongOne) {
+  const auto camera = camera::MakeCamera(camera::test::DistortedPinholeOptions());
+  const geometry::SE3 T_world_obj_true(
+      Eigen::AngleAxisd(0.3, geometry::Vec3::UnitY()).toRotationMatrix(), geometry::Vec3(2, 0, 15));
+  BaProblem problem;
+  for (int k = 0; k < 4; ++k) {
+    const geometry::SE3 T_world_cam(geometry::Mat3::Identity(), geometry::Vec3(0, 0, 1.5 * k));
+    problem.keyframes.push_back({uint64_t(k + 1), T_world_cam.Inverse(), /*fixed=*/true});
+    geometry::SE3 Z = T_world_cam.Inverse() * T_world_obj_true;
+    if (k == 3) Z = geometry::SE3(Z.rotation(), Z.translation() + geometry::Vec3(5, 0, 0));
+    problem.object_observations.push_back({k, 0, Z});
+  }
+  const geometry::SE3 start =
+      geometry::SE3::Exp((geometry::Vec6() << 0.3, -0.2, 0.3, 0.0, 0.17, 0.0).finished()) *
+      T_world_obj_true;
+  problem.objects.push_back({7, start, false});
+  SolveBundleAdjustment(*camera, &problem);
+  const geometry::SE3 err = T_world_obj_true.Inverse() * problem.objects[0].T_world_obj;
+  EXPECT_LT(err.translation().norm(), 1e-4);
+  EXPECT_LT(geometry::RotationAngle(err.rotation()), 1e-5);
+  EXPECT_TRUE(problem.object_observations[0].inlier);
+  EXPECT_FALSE(problem.object_observations[3].inlier);
+}
+
 }  // namespace
 }  // namespace dspslam::optim
