@@ -46,3 +46,8 @@ target_compile_definitions(bench_reconstruction PRIVATE DSPSLAM_SOURCE_DIR="${PR
 # Doc pictures: the objects of a run drawn into one of its frames (docs/objects.md).
 add_executable(render_objects render_objects.cc)
 target_link_libraries(render_objects PRIVATE dspslam_io dspslam_shape opencv_imgcodecs nlohmann_json::nlohmann_json)
+
+# Objects: the paper's efficiency table, SR vs AR, cars vs multi-class (a plain program).
+add_executable(bench_objects bench_objects.cc)
+target_link_libraries(bench_objects PRIVATE dspslam_runner)
+target_compile_definitions(bench_objects PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

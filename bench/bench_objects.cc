@@ -1,0 +1,59 @@
+// The paper's efficiency table (REFERENCE §1 "Efficiency table"; bench/README.md
+// "bench_objects"): synchronous (SR, reconstruction inline in the mapper) against asynchronous
+// (AR, 2 workers) reconstruction, single-class (cars) and multi-class, in realtime mode at the
+// camera rate, on a simulator sequence with its simulated 2D and 3D detections. A plain program:
+//   bench_objects --sequence DIR [--models DIR]   (DIR from `dspslam sim --preset stress`)
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include "core/timing.h"
+#include "runner/run_sequence.h"
+
+using namespace dspslam;
+
+int main(int argc, char** argv) {
+  std::map<std::string, std::string> a;
+  for (int i = 1; i + 1 < argc; i += 2) a[argv[i]] = argv[i + 1];
+  if (!a.count("--sequence")) {
+    std::fprintf(stderr, "usage: bench_objects --sequence DIR [--models DIR]\n");
+    return 2;
+  }
+  const std::filesystem::path root = a["--sequence"];
+  const std::string models = a.count("--models") ? a["--models"] : DSPSLAM_SOURCE_DIR;
+  std::printf("%-12s %-4s %-22s %-30s %-18s %7s %6s %7s\n", "classes", "mode", "detection ms",
+              "object latency ms (max)", "KF BA latency fr", "objects", "FPS", "dropped");
+  for (const bool multi : {false, true}) {
+    for (const int workers : {0, 2}) {
+      std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+      runner::RunOptions o;
+      o.system.mode = system::RunMode::kRealtime;
+      o.system.objects = objects::ObjectsOptions{};
+      o.system.objects->enabled = true;
+      o.system.objects->decoder_dir = models;
+      if (!multi) {
+        std::erase_if(o.system.objects->classes,
+                      [](const objects::ClassOptions& c) { return c.name != "car"; });
+      }
+      o.system.front_end.pool.workers = workers;
+      o.system.front_end.require_mask = true;
+      o.detections_dir = root / "detections" / "2d";
+      o.detections_3d_dir = root / "detections" / "3d";
+      const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, o);
+      const objects::FrontEndStats& s = out.object_stats;
+      const core::Summary det = core::Summarize(s.detection_ms);
+      const core::Summary lat = core::Summarize(s.object_latency_ms);
+      std::vector<double> frames;
+      for (const mapping::MappingTimes& m : out.mapping) frames.push_back(m.latency_frames);
+      const core::Summary kf = core::Summarize(frames);
+      char d[64], l[64], k[64];
+      std::snprintf(d, sizeof(d), "%.1f ± %.1f", det.mean, det.stddev);
+      std::snprintf(l, sizeof(l), "%.1f ± %.1f (%.1f)", lat.mean, lat.stddev, lat.max);
+      std::snprintf(k, sizeof(k), "%.2f ± %.2f", kf.mean, kf.stddev);
+      std::printf("%-12s %-4s %-22s %-30s %-18s %7zu %6.1f %7d\n", multi ? "multi-class" : "cars",
+                  workers == 0 ? "SR" : "AR", d, l, k, out.objects.size(),
+                  out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0, out.stats.frames_dropped);
+    }
+  }
+  return 0;
+}
