@@ -25,7 +25,7 @@ using dspslam::shape::DecoderArchitecture;
 using dspslam::shape::DecoderWorkspace;
 using dspslam::shape::SdfDecoder;
 
-constexpr int kPoints = 10000;            // one optimiser iteration: 200 rays × 50 samples
+constexpr int kPoints = 10000;                // one optimiser iteration: 200 rays × 50 samples
 constexpr int kReconstructionPoints = 10250;  // + 250 surface points
 constexpr int kIterations = 10;
 
@@ -34,7 +34,8 @@ std::string g_shipped_source = "random weights";
 const SdfDecoder& Shipped() {
   static const SdfDecoder decoder = [] {
     std::filesystem::path path = "models/car.dsdf";
-    if (const char* dir = std::getenv("DSPSLAM_SOURCE_DIR")) path = std::filesystem::path(dir) / path;
+    if (const char* dir = std::getenv("DSPSLAM_SOURCE_DIR"))
+      path = std::filesystem::path(dir) / path;
     if (std::filesystem::exists(path)) {
       g_shipped_source = path.string();
       return SdfDecoder::Load(path);
@@ -88,7 +89,11 @@ void BM_EvaluateWithGradients(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * kPoints);
 }
-BENCHMARK(BM_EvaluateWithGradients)->Arg(0)->Arg(1)->ArgName("deepsdf")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EvaluateWithGradients)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("deepsdf")
+    ->Unit(benchmark::kMillisecond);
 
 // The decoder's share of one reconstruction: 10 × (SDF + gradients at 10 250 points).
 void BM_ReconstructionDecoderShare(benchmark::State& state) {
@@ -106,14 +111,17 @@ void BM_ReconstructionDecoderShare(benchmark::State& state) {
     benchmark::DoNotOptimize(grad_code.data());
   }
 }
-BENCHMARK(BM_ReconstructionDecoderShare)->Arg(0)->Arg(1)->ArgName("deepsdf")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ReconstructionDecoderShare)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("deepsdf")
+    ->Unit(benchmark::kMillisecond);
 
 // Mean-shape mesh, 32³ (the online resolution of DSP-SLAM) over [−1.05, 1.05]³.
 void BM_DecoderMesh32(benchmark::State& state) {
   const SdfDecoder& decoder = ByIndex(static_cast<int>(state.range(0)));
   for (auto _ : state) {
-    const dspslam::shape::Mesh mesh =
-        dspslam::shape::DecoderMesh(decoder, decoder.mean_code(), 32);
+    const dspslam::shape::Mesh mesh = dspslam::shape::DecoderMesh(decoder, decoder.mean_code(), 32);
     benchmark::DoNotOptimize(mesh.vertices.data());
   }
 }
@@ -149,10 +157,11 @@ void PrintSummary(const std::map<std::string, double>& s) {
     const std::string small = std::string(bench) + "/deepsdf:0";
     const std::string big = std::string(bench) + "/deepsdf:1";
     if (!s.count(small) || !s.count(big)) continue;
-    std::printf("  %-26s shipped %9.3f ms /10k = %6.2f Mpoints/s | DeepSDF %9.1f ms = %6.3f "
-                "Mpoints/s | ratio %.0fx\n",
-                bench, 1e3 * s.at(small), kPoints / s.at(small) / 1e6, 1e3 * s.at(big),
-                kPoints / s.at(big) / 1e6, s.at(big) / s.at(small));
+    std::printf(
+        "  %-26s shipped %9.3f ms /10k = %6.2f Mpoints/s | DeepSDF %9.1f ms = %6.3f "
+        "Mpoints/s | ratio %.0fx\n",
+        bench, 1e3 * s.at(small), kPoints / s.at(small) / 1e6, 1e3 * s.at(big),
+        kPoints / s.at(big) / 1e6, s.at(big) / s.at(small));
   }
   for (const char* bench : {"BM_ReconstructionDecoderShare", "BM_DecoderMesh32"}) {
     const std::string small = std::string(bench) + "/deepsdf:0";

@@ -44,8 +44,8 @@ double CpuSeconds() {
 }
 
 struct LevelZero {
-  int fast20 = 0;          ///< FAST-20 corners at full resolution (no cap, non-max suppressed)
-  double coverage = 0.0;   ///< share of the 35-pixel cells with at least one of them
+  int fast20 = 0;         ///< FAST-20 corners at full resolution (no cap, non-max suppressed)
+  double coverage = 0.0;  ///< share of the 35-pixel cells with at least one of them
 };
 
 int OrbSlamCount(const cv::Mat& grey, LevelZero* l0) {
@@ -62,8 +62,10 @@ int OrbSlamCount(const cv::Mat& grey, LevelZero* l0) {
     per *= f;
     if (l > 0) {
       const double s = std::pow(scale, l);
-      cv::resize(grey, level, cv::Size(static_cast<int>(std::round(grey.cols / s)),
-                                       static_cast<int>(std::round(grey.rows / s))), 0, 0, cv::INTER_LINEAR);
+      cv::resize(grey, level,
+                 cv::Size(static_cast<int>(std::round(grey.cols / s)),
+                          static_cast<int>(std::round(grey.rows / s))),
+                 0, 0, cv::INTER_LINEAR);
     }
     const int x0 = edge - 3, y0 = edge - 3, x1 = level.cols - edge + 3, y1 = level.rows - edge + 3;
     if (x1 - x0 < 16 || y1 - y0 < 16) continue;
@@ -117,13 +119,16 @@ int Orb(int argc, char** argv) {
   for (int i = 3; i + 1 < argc; ++i)
     if (std::string(argv[i]) == "--every") every = std::max(1, std::atoi(argv[i + 1]));
   auto seq = dspslam::io::OpenGenericSequence(dir);
-  const cv::Ptr<cv::ORB> orb = cv::ORB::create(2000, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20);
+  const cv::Ptr<cv::ORB> orb =
+      cv::ORB::create(2000, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20);
   std::vector<int> cv_counts, slam_counts, fast20, coverage;
   for (int k = 0; k < seq->info().num_frames(); k += every) {
     const auto frame = seq->ReadFrame(k);
     cv::Mat grey;
-    if (frame.image.channels() == 3) cv::cvtColor(frame.image, grey, cv::COLOR_BGR2GRAY);
-    else grey = frame.image;
+    if (frame.image.channels() == 3)
+      cv::cvtColor(frame.image, grey, cv::COLOR_BGR2GRAY);
+    else
+      grey = frame.image;
     std::vector<cv::KeyPoint> kp;
     orb->detect(grey, kp);
     cv_counts.push_back(static_cast<int>(kp.size()));
@@ -137,8 +142,10 @@ int Orb(int argc, char** argv) {
   std::printf("  cv_orb   median %.0f  min %.0f  mean %.0f\n", a.median, a.min, a.mean);
   std::printf("  orbslam  median %.0f  min %.0f  mean %.0f\n", b.median, b.min, b.mean);
   const Stats c = Summarise(fast20), d = Summarise(coverage);
-  std::printf("  level-0 FAST-20 corners (uncapped)  median %.0f  min %.0f  mean %.0f\n", c.median, c.min, c.mean);
-  std::printf("  level-0 35-px cells with a FAST-20 corner  median %.0f %%  min %.0f %%\n", d.median, d.min);
+  std::printf("  level-0 FAST-20 corners (uncapped)  median %.0f  min %.0f  mean %.0f\n", c.median,
+              c.min, c.mean);
+  std::printf("  level-0 35-px cells with a FAST-20 corner  median %.0f %%  min %.0f %%\n",
+              d.median, d.min);
   return 0;
 }
 
@@ -149,11 +156,16 @@ int Speed(int argc, char** argv) {
   double duration = -1;
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
-    if (a == "--preset") preset = v;
-    else if (a == "--seed") seed = std::strtoull(v.c_str(), nullptr, 10);
-    else if (a == "--threads") threads = std::atoi(v.c_str());
-    else if (a == "--duration") duration = std::atof(v.c_str());
-    else if (a == "--out") out = v;
+    if (a == "--preset")
+      preset = v;
+    else if (a == "--seed")
+      seed = std::strtoull(v.c_str(), nullptr, 10);
+    else if (a == "--threads")
+      threads = std::atoi(v.c_str());
+    else if (a == "--duration")
+      duration = std::atof(v.c_str());
+    else if (a == "--out")
+      out = v;
   }
   dspslam::sim::SimOptions o = dspslam::sim::MakePreset(preset, seed);
   o.threads = threads;
@@ -170,10 +182,12 @@ int Speed(int argc, char** argv) {
               preset.c_str(), static_cast<unsigned long long>(seed), sim.threads(), s.frames,
               o.camera.width, o.camera.height, s.scans, s.objects, s.objects_seen);
   std::printf("  set-up      %.2f s wall, %.2f s CPU\n", s.setup_s, cpu1 - cpu0);
-  std::printf("  generation  %.2f s wall, %.2f s CPU: %.2f frames/s, %.1f ms CPU per frame\n", s.run_s,
-              cpu2 - cpu1, s.frames_per_s, 1e3 * (cpu2 - cpu1) / std::max(1, s.frames));
-  std::printf("  total       %.2f s wall (%.2f frames/s including set-up)\n", wall, s.frames / wall);
-  std::printf("  objects within 30 m: %d, fewest LiDAR points (best scan) %d\n", s.objects_near, s.min_points_near);
+  std::printf("  generation  %.2f s wall, %.2f s CPU: %.2f frames/s, %.1f ms CPU per frame\n",
+              s.run_s, cpu2 - cpu1, s.frames_per_s, 1e3 * (cpu2 - cpu1) / std::max(1, s.frames));
+  std::printf("  total       %.2f s wall (%.2f frames/s including set-up)\n", wall,
+              s.frames / wall);
+  std::printf("  objects within 30 m: %d, fewest LiDAR points (best scan) %d\n", s.objects_near,
+              s.min_points_near);
   return 0;
 }
 
@@ -188,8 +202,10 @@ int Parts(int argc, char** argv) {
     const std::string kv = argv[i];
     const auto eq = kv.find('=');
     if (eq == std::string::npos) continue;
-    if (kv.substr(0, eq) == "frames") n = std::max(1, std::atoi(kv.c_str() + eq + 1));
-    else dspslam::sim::SetSimOption(&o, kv.substr(0, eq), kv.substr(eq + 1));
+    if (kv.substr(0, eq) == "frames")
+      n = std::max(1, std::atoi(kv.c_str() + eq + 1));
+    else
+      dspslam::sim::SetSimOption(&o, kv.substr(0, eq), kv.substr(eq + 1));
   }
   dspslam::sim::Simulator sim(o);
   double t_render = 0, t_png = 0, t_mask = 0, t_stats = 0, t_det = 0, t_scan = 0;
@@ -217,8 +233,11 @@ int Parts(int argc, char** argv) {
     sim.SimulateScan(k, &labels);
     t_scan += CpuSeconds() - c;
   }
-  std::printf("per frame (ms CPU): render %.1f, image png %.1f, mask png %.1f, mask stats %.1f, detect2d %.1f; per scan: %.1f\n",
-              1e3 * t_render / n, 1e3 * t_png / n, 1e3 * t_mask / n, 1e3 * t_stats / n, 1e3 * t_det / n, 1e3 * t_scan / n);
+  std::printf(
+      "per frame (ms CPU): render %.1f, image png %.1f, mask png %.1f, mask stats %.1f, detect2d "
+      "%.1f; per scan: %.1f\n",
+      1e3 * t_render / n, 1e3 * t_png / n, 1e3 * t_mask / n, 1e3 * t_stats / n, 1e3 * t_det / n,
+      1e3 * t_scan / n);
   return 0;
 }
 
@@ -235,16 +254,22 @@ int Snapshot(int argc, char** argv) {
   std::vector<std::string> sets;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--preset" && i + 1 < argc) preset = argv[++i];
-    else if (a == "--frame" && i + 1 < argc) frame = std::atoi(argv[++i]);
-    else if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--scale" && i + 1 < argc) scale = std::atof(argv[++i]);
-    else sets.push_back(a);
+    if (a == "--preset" && i + 1 < argc)
+      preset = argv[++i];
+    else if (a == "--frame" && i + 1 < argc)
+      frame = std::atoi(argv[++i]);
+    else if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else if (a == "--scale" && i + 1 < argc)
+      scale = std::atof(argv[++i]);
+    else
+      sets.push_back(a);
   }
   dspslam::sim::SimOptions o = dspslam::sim::MakePreset(preset, 1);
   for (const std::string& kv : sets) {
     const auto eq = kv.find('=');
-    if (eq != std::string::npos) dspslam::sim::SetSimOption(&o, kv.substr(0, eq), kv.substr(eq + 1));
+    if (eq != std::string::npos)
+      dspslam::sim::SetSimOption(&o, kv.substr(0, eq), kv.substr(eq + 1));
   }
   dspslam::sim::Simulator sim(o);
   const dspslam::sim::RenderedFrame f = sim.RenderFrame(frame);
@@ -276,8 +301,10 @@ int Snapshot(int argc, char** argv) {
       const double r = std::min(1.0, pc.norm() / 40.0);
       cv::Mat hsv(1, 1, CV_8UC3, cv::Scalar(static_cast<int>(120 * r), 255, 255)), bgr;
       cv::cvtColor(hsv, bgr, cv::COLOR_HSV2BGR);
-      cv::circle(lidar, cv::Point(static_cast<int>(std::lround(uv->x())), static_cast<int>(std::lround(uv->y()))), 1,
-                 cv::Scalar(bgr.at<cv::Vec3b>(0, 0)), cv::FILLED);
+      cv::circle(
+          lidar,
+          cv::Point(static_cast<int>(std::lround(uv->x())), static_cast<int>(std::lround(uv->y()))),
+          1, cv::Scalar(bgr.at<cv::Vec3b>(0, 0)), cv::FILLED);
     }
   }
   cv::Mat small_a, small_b;
@@ -291,7 +318,8 @@ int Snapshot(int argc, char** argv) {
   cv::vconcat(top, bottom, all);
   if (scale != 1.0) cv::resize(all, all, cv::Size(), scale, scale, cv::INTER_AREA);
   cv::imwrite(out, all, {cv::IMWRITE_PNG_COMPRESSION, 9});
-  std::printf("wrote %s (%dx%d) from %s frame %d\n", out.c_str(), all.cols, all.rows, preset.c_str(), frame);
+  std::printf("wrote %s (%dx%d) from %s frame %d\n", out.c_str(), all.cols, all.rows,
+              preset.c_str(), frame);
   return 0;
 }
 
@@ -302,7 +330,9 @@ int main(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "parts") return Parts(argc, argv);
   if (argc >= 2 && std::string(argv[1]) == "orb") return Orb(argc, argv);
   if (argc >= 2 && std::string(argv[1]) == "speed") return Speed(argc, argv);
-  std::fprintf(stderr, "usage: bench_sim speed [--preset P] [--seed N] [--threads N] [--duration S] [--out DIR]\n"
-                       "       bench_sim orb DIR [--every K]\n");
+  std::fprintf(
+      stderr,
+      "usage: bench_sim speed [--preset P] [--seed N] [--threads N] [--duration S] [--out DIR]\n"
+      "       bench_sim orb DIR [--every K]\n");
   return 2;
 }

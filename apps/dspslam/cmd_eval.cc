@@ -32,7 +32,8 @@ struct EvalTrajArgs {
 io::TrajectoryFormat FormatOf(const std::string& path, const std::string& format) {
   if (format == "auto") return io::GuessTrajectoryFormat(path);
   const auto parsed = io::ParseTrajectoryFormat(format);
-  if (!parsed) core::ThrowInputError("--format", "expected auto, tum or kitti, got '" + format + "'");
+  if (!parsed)
+    core::ThrowInputError("--format", "expected auto, tum or kitti, got '" + format + "'");
   return *parsed;
 }
 
@@ -48,8 +49,8 @@ void RunEvalTraj(const EvalTrajArgs& args) {
   const bool any_kitti =
       gt_format == io::TrajectoryFormat::kKitti || est_format == io::TrajectoryFormat::kKitti;
   if (args.associate == "auto") {
-    options.association = any_kitti ? eval::AssociationMode::kIndex
-                                    : eval::AssociationMode::kTimestamp;
+    options.association =
+        any_kitti ? eval::AssociationMode::kIndex : eval::AssociationMode::kTimestamp;
   } else {
     options.association = *eval::ParseAssociationMode(args.associate);  // checked by CLI11
   }

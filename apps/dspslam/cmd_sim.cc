@@ -40,7 +40,8 @@ void PrintProgress(const sim::SimProgress& p) {
   const double eta = done > 0 ? p.elapsed_s * (total - done) / done : 0.0;
   std::fprintf(stderr, "\r[%s%s] %5.1f%%  frames %d/%d  scans %d/%d  %.1f frames/s  eta %.0f s ",
                std::string(fill, '#').c_str(), std::string(width - fill, '.').c_str(),
-               100.0 * done / total, p.frames_done, p.frames_total, p.scans_done, p.scans_total, fps, eta);
+               100.0 * done / total, p.frames_done, p.frames_total, p.scans_done, p.scans_total,
+               fps, eta);
   if (done == total) std::fprintf(stderr, "\n");
   std::fflush(stderr);
 }
@@ -53,7 +54,8 @@ void RunSim(const SimArgs& args) {
     return;
   }
   sim::SimOptions options = sim::MakePreset(args.preset, args.seed);
-  if (args.duration_s >= 0) sim::SetSimOption(&options, "duration_s", std::to_string(args.duration_s));
+  if (args.duration_s >= 0)
+    sim::SetSimOption(&options, "duration_s", std::to_string(args.duration_s));
   if (args.threads >= 0) options.threads = args.threads;
   if (args.overwrite) options.output.overwrite = true;
   if (args.no_lidar) options.lidar.enabled = false;
@@ -68,7 +70,8 @@ void RunSim(const SimArgs& args) {
     std::cout << sim::FormatSimOptions(options);
     return;
   }
-  if (args.out.empty()) core::ThrowInputError("--out", "required: the folder to write the sequence to");
+  if (args.out.empty())
+    core::ThrowInputError("--out", "required: the folder to write the sequence to");
   try {
     options.Check();
   } catch (const std::invalid_argument& e) {
@@ -80,13 +83,14 @@ void RunSim(const SimArgs& args) {
   } catch (const std::invalid_argument& e) {
     throw core::InputError(e.what());
   }
-  const sim::SimSummary s = simulator->Run(args.out, args.quiet ? sim::ProgressCallback{} : PrintProgress);
+  const sim::SimSummary s =
+      simulator->Run(args.out, args.quiet ? sim::ProgressCallback{} : PrintProgress);
   std::printf("wrote %s\n", s.path.string().c_str());
-  std::printf("  frames %d, scans %d, objects %d (seen %d, within 30 m %d), route %.0f m\n", s.frames,
-              s.scans, s.objects, s.objects_seen, s.objects_near, s.route_length_m);
+  std::printf("  frames %d, scans %d, objects %d (seen %d, within 30 m %d), route %.0f m\n",
+              s.frames, s.scans, s.objects, s.objects_seen, s.objects_near, s.route_length_m);
   std::printf("  min LiDAR points on an object within 30 m (best scan): %d\n", s.min_points_near);
-  std::printf("  set-up %.2f s, generation %.2f s: %.2f camera frames/s (LiDAR included)\n", s.setup_s,
-              s.run_s, s.frames_per_s);
+  std::printf("  set-up %.2f s, generation %.2f s: %.2f camera frames/s (LiDAR included)\n",
+              s.setup_s, s.run_s, s.frames_per_s);
 }
 
 }  // namespace
@@ -98,7 +102,8 @@ void AddSimCommand(CLI::App& app) {
   std::string presets;
   for (const std::string& n : sim::PresetNames()) presets += (presets.empty() ? "" : ", ") + n;
   cmd->add_option("--preset", args->preset, "preset: " + presets)->capture_default_str();
-  cmd->add_option("--seed", args->seed, "random seed (same seed, same bytes)")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "random seed (same seed, same bytes)")
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "output folder (the generic sequence format)");
   cmd->add_option("--duration", args->duration_s, "seconds of driving (0: the whole route)");
   cmd->add_option("--threads", args->threads, "worker threads (0: all cores)");
@@ -106,7 +111,8 @@ void AddSimCommand(CLI::App& app) {
   cmd->add_flag("--no-lidar", args->no_lidar, "camera only");
   cmd->add_flag("--quiet", args->quiet, "no progress bar");
   cmd->add_option("--set", args->set, "NAME=VALUE, any option of --list-options (repeatable)");
-  cmd->add_flag("--list-options", args->list_options, "print every option with its value and range");
+  cmd->add_flag("--list-options", args->list_options,
+                "print every option with its value and range");
   cmd->add_flag("--list-presets", args->list_presets, "print the presets");
   cmd->callback([args] { RunSim(*args); });
 }

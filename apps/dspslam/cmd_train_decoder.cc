@@ -103,9 +103,8 @@ void RunTrainDecoder(const TrainDecoderArgs& args) {
   if (!args.family.empty()) {
     family = &shape::FamilyByName(args.family);
     if (class_name.empty()) class_name = family->name();
-    spdlog::info("train-decoder: sampling {} {} shapes (seeds {}…{}), {} samples each",
-                 args.shapes, family->name(), args.first_seed, args.first_seed + args.shapes - 1,
-                 args.samples);
+    spdlog::info("train-decoder: sampling {} {} shapes (seeds {}…{}), {} samples each", args.shapes,
+                 family->name(), args.first_seed, args.first_seed + args.shapes - 1, args.samples);
     data = shape::SampleFamilyShapes(*family, args.shapes, args.first_seed, sample_options,
                                      args.seed, args.threads);
     provenance << "data: family " << family->name() << ", parameter seeds " << args.first_seed
@@ -116,10 +115,10 @@ void RunTrainDecoder(const TrainDecoderArgs& args) {
       core::ThrowInputError("--class", "needed with --meshes (the class name stored in the file)");
     }
     spdlog::info("train-decoder: sampling the meshes in {}", args.meshes);
-    data = shape::SampleMeshFolder(args.meshes, sample_options, args.seed, args.shapes,
-                                   args.threads);
-    provenance << "data: " << data.size() << " meshes from " << args.meshes << ", "
-               << args.samples << " SDF samples per shape (ray-parity sign, 9 rays)";
+    data =
+        shape::SampleMeshFolder(args.meshes, sample_options, args.seed, args.shapes, args.threads);
+    provenance << "data: " << data.size() << " meshes from " << args.meshes << ", " << args.samples
+               << " SDF samples per shape (ray-parity sign, 9 rays)";
   }
   spdlog::info("train-decoder: {} shapes sampled in {:.1f} s; training {} for {} epochs",
                data.size(), timer.ElapsedMs() / 1000.0, a.Describe(), options.epochs);
@@ -128,8 +127,7 @@ void RunTrainDecoder(const TrainDecoderArgs& args) {
   result.decoder.Save(args.out);
   std::cout << "wrote " << args.out << ": class " << class_name << ", " << a.Describe() << ", "
             << a.NumParameters() << " parameters, final loss " << result.final_loss << ", "
-            << "training " << result.time_s << " s, total " << timer.ElapsedMs() / 1000.0
-            << " s\n";
+            << "training " << result.time_s << " s, total " << timer.ElapsedMs() / 1000.0 << " s\n";
   if (args.heldout > 0) {
     if (family == nullptr) {
       core::ThrowInputError("--heldout", "needs --family (held-out shapes come from it)");
@@ -140,8 +138,8 @@ void RunTrainDecoder(const TrainDecoderArgs& args) {
     held.threads = args.threads;
     const shape::HeldOutReport report = shape::EvaluateHeldOut(result.decoder, *family, held);
     for (const shape::HeldOutShape& s : report.shapes) {
-      std::cout << "  held-out seed " << s.seed << ": chamfer " << s.chamfer_m * 100.0 << " cm = "
-                << s.chamfer_percent << " % of the diagonal, F-score " << s.fscore
+      std::cout << "  held-out seed " << s.seed << ": chamfer " << s.chamfer_m * 100.0
+                << " cm = " << s.chamfer_percent << " % of the diagonal, F-score " << s.fscore
                 << ", fit loss " << s.fit_loss << "\n";
     }
     std::cout << "held-out full-view fit: median chamfer " << report.median_chamfer_percent

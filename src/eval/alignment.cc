@@ -23,8 +23,7 @@ std::optional<AlignmentMode> ParseAlignmentMode(std::string_view name) {
   return std::nullopt;
 }
 
-std::optional<geometry::Sim3> AlignTrajectories(const io::Trajectory& gt,
-                                                const io::Trajectory& est,
+std::optional<geometry::Sim3> AlignTrajectories(const io::Trajectory& gt, const io::Trajectory& est,
                                                 const Association& association,
                                                 AlignmentMode mode) {
   if (mode == AlignmentMode::kNone) return geometry::Sim3();

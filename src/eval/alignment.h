@@ -22,10 +22,8 @@ std::optional<AlignmentMode> ParseAlignmentMode(std::string_view name);
 
 /// T_gt_est from the associated positions. kNone gives the identity. nullopt when an SE3 / Sim3
 /// fit is impossible: fewer than 3 pairs, or the positions are degenerate (all on one line).
-std::optional<geometry::Sim3> AlignTrajectories(const io::Trajectory& gt,
-                                                const io::Trajectory& est,
-                                                const Association& association,
-                                                AlignmentMode mode);
+std::optional<geometry::Sim3> AlignTrajectories(const io::Trajectory& gt, const io::Trajectory& est,
+                                                const Association& association, AlignmentMode mode);
 
 /// An estimated pose T_est_body moved into the ground-truth world by T_gt_est: rotation R·R_est,
 /// position s·R·p_est + t (the body frame keeps its metric size; only positions scale).

@@ -89,8 +89,8 @@ TEST_F(AlignmentTest, Sim3RecoversTheTransformAndScaleUnderNoise) {
 }
 
 TEST_F(AlignmentTest, WithoutNoiseAteIsZeroAfterAlignment) {
-  for (const auto& [mode, scale] : {std::pair{AlignmentMode::kSE3, 1.0},
-                                    std::pair{AlignmentMode::kSim3, 2.5}}) {
+  for (const auto& [mode, scale] :
+       {std::pair{AlignmentMode::kSE3, 1.0}, std::pair{AlignmentMode::kSim3, 2.5}}) {
     const geometry::Sim3 truth = TrueTransform(scale);
     const io::Trajectory est = MakeEstimate(gt_, truth, 0.0, 0.0, 3);
     const Association a = AssociateByIndex(gt_, est);
@@ -133,9 +133,9 @@ TEST_F(AlignmentTest, NoisyAteEqualsADirectComputationAndTheFitIsOptimal) {
   for (const PosePair& p : a.pairs) {
     const geometry::SE3& G = gt_[p.gt].T_world_body;
     const geometry::SE3& E = sparse[p.est].T_world_body;
-    const double et = (G.translation() - (S->scale() * S->rotation() * E.translation() +
-                                          S->translation()))
-                          .norm();
+    const double et =
+        (G.translation() - (S->scale() * S->rotation() * E.translation() + S->translation()))
+            .norm();
     const double er = AngleBetweenDeg(G.rotation(), S->rotation() * E.rotation());
     sum_t += et * et;
     sum_r += er * er;

@@ -39,9 +39,9 @@ struct PosePair {
 
 struct Association {
   AssociationMode mode = AssociationMode::kTimestamp;
-  int64_t max_dt_ns = kDefaultMaxDtNs;    ///< tolerance used (timestamp mode only)
-  std::vector<PosePair> pairs;            ///< increasing in both indices
-  std::vector<std::string> warnings;      ///< also logged with spdlog::warn
+  int64_t max_dt_ns = kDefaultMaxDtNs;  ///< tolerance used (timestamp mode only)
+  std::vector<PosePair> pairs;          ///< increasing in both indices
+  std::vector<std::string> warnings;    ///< also logged with spdlog::warn
 };
 
 /// Timestamp association as described above. Both trajectories must have strictly increasing

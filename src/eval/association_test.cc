@@ -78,7 +78,7 @@ TEST(Association, TiesGoToTheEarlierGroundTruthPose) {
 }
 
 TEST(Association, HigherRateEstimateKeepsOnlyNearestPerGroundTruthPose) {
-  const io::Trajectory gt = testdata::MakeSmoothPath(50, 0, 100 * kMs);   // 10 Hz
+  const io::Trajectory gt = testdata::MakeSmoothPath(50, 0, 100 * kMs);           // 10 Hz
   const io::Trajectory est = testdata::MakeSmoothPath(150, 1 * kMs, 33'333'333);  // 30 Hz
   const Association a = AssociateByTimestamp(gt, est, 10 * kMs);
   ASSERT_GE(a.pairs.size(), 45u);
@@ -103,8 +103,7 @@ TEST(Association, WarnsWhenFewEstimatesMatch) {
   const Association a = AssociateByTimestamp(gt, est, 10 * kMs);
   EXPECT_EQ(a.pairs.size(), 1u);
   ASSERT_EQ(a.warnings.size(), 1u);
-  EXPECT_NE(a.warnings[0].find("only 1 of 5 estimated poses"), std::string::npos)
-      << a.warnings[0];
+  EXPECT_NE(a.warnings[0].find("only 1 of 5 estimated poses"), std::string::npos) << a.warnings[0];
 }
 
 TEST(Association, ByIndexUsesTheShorterWithAWarning) {

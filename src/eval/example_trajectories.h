@@ -75,7 +75,8 @@ inline io::Trajectory MakeSmoothPath(std::size_t n, int64_t t0_ns = 0,
   trajectory.reserve(n);
   for (std::size_t k = 0; k < n; ++k) {
     const int64_t offset_ns = static_cast<int64_t>(k) * period_ns;
-    trajectory.push_back({t0_ns + offset_ns, SmoothPathPose(static_cast<double>(offset_ns) * 1e-9)});
+    trajectory.push_back(
+        {t0_ns + offset_ns, SmoothPathPose(static_cast<double>(offset_ns) * 1e-9)});
   }
   return trajectory;
 }
@@ -141,8 +142,8 @@ inline void WriteCompactTum(const io::Trajectory& trajectory, const std::filesys
       if (q.w() < 0) q.coeffs() = -q.coeffs();
       const geometry::Vec3& t = pose.T_world_body.translation();
       out << fmt::format("{} {:.4f} {:.4f} {:.4f} {:.6f} {:.6f} {:.6f} {:.6f}\n",
-                         io::FormatNsAsSeconds(pose.t_ns), t.x(), t.y(), t.z(), q.x(), q.y(),
-                         q.z(), q.w());
+                         io::FormatNsAsSeconds(pose.t_ns), t.x(), t.y(), t.z(), q.x(), q.y(), q.z(),
+                         q.w());
     }
   });
 }

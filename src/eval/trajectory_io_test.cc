@@ -117,12 +117,14 @@ TEST(TrajectoryIo, TumErrorsNameFileLineAndProblem) {
   EXPECT_THAT(error_for("1 0 0 0 0 0 1"), HasSubstr(where + "expected 8 numbers"));
   EXPECT_THAT(error_for("1 0 0 0 0 0 1"), HasSubstr("found 7 fields"));
   EXPECT_THAT(error_for("1 0 0 0 0 0 0 1 5"), HasSubstr("found 9 fields"));
-  EXPECT_THAT(error_for("1 0 abc 0 0 0 0 1"), HasSubstr(where + "field 3 (ty) 'abc' is not a number"));
+  EXPECT_THAT(error_for("1 0 abc 0 0 0 0 1"),
+              HasSubstr(where + "field 3 (ty) 'abc' is not a number"));
   EXPECT_THAT(error_for("1 0 1.2.3 0 0 0 0 1"), HasSubstr("not a number"));
   EXPECT_THAT(error_for("1 nan 0 0 0 0 0 1"), HasSubstr(where + "field 2 (tx) is nan"));
   EXPECT_THAT(error_for("1 0 0 inf 0 0 0 1"), HasSubstr("field 4 (tz) is inf"));
   EXPECT_THAT(error_for("nan 0 0 0 0 0 0 1"), HasSubstr("field 1 (t) is nan"));
-  EXPECT_THAT(error_for("1 0 0 0 0 0 0 0.5"), HasSubstr(where + "quaternion (qx qy qz qw) has norm 0.5"));
+  EXPECT_THAT(error_for("1 0 0 0 0 0 0 0.5"),
+              HasSubstr(where + "quaternion (qx qy qz qw) has norm 0.5"));
   EXPECT_THAT(error_for("1 0 0 0 0 0 0 0"), HasSubstr("has norm 0"));
   EXPECT_THAT(error_for("0 0 0 0 0 0 0 1"), HasSubstr(where + "time 0 s is not after"));
   EXPECT_THAT(error_for("-1 0 0 0 0 0 0 1"), HasSubstr("times must increase strictly"));
@@ -141,8 +143,10 @@ TEST(TrajectoryIo, KittiErrorsNameFileLineAndProblem) {
   };
   const std::string where = path.string() + ":2: ";
   EXPECT_THAT(error_for("1 0 0 0 0 1 0 0 0 0 1"), HasSubstr(where + "expected 12 numbers"));
-  EXPECT_THAT(error_for("1 0 0 x 0 1 0 0 0 0 1 0"), HasSubstr(where + "field 4 (tx) 'x' is not a number"));
-  EXPECT_THAT(error_for("2 0 0 0 0 2 0 0 0 0 2 0"), HasSubstr(where + "the 3x3 part is not a rotation"));
+  EXPECT_THAT(error_for("1 0 0 x 0 1 0 0 0 0 1 0"),
+              HasSubstr(where + "field 4 (tx) 'x' is not a number"));
+  EXPECT_THAT(error_for("2 0 0 0 0 2 0 0 0 0 2 0"),
+              HasSubstr(where + "the 3x3 part is not a rotation"));
   EXPECT_THAT(error_for("-1 0 0 0 0 1 0 0 0 0 1 0"), HasSubstr("det = -1"));
   EXPECT_THAT(error_for("1 0 0 0 0 1 0 0 0 0 1 -inf"), HasSubstr("field 12 (tz) is -inf"));
 

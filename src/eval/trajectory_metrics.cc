@@ -52,9 +52,9 @@ AteResult ComputeAte(const AlignedPairs& pairs) {
   rot.reserve(pairs.gt.size());
   for (std::size_t k = 0; k < pairs.gt.size(); ++k) {
     trans.push_back((pairs.gt[k].translation() - pairs.est[k].translation()).norm());
-    rot.push_back(geometry::RotationAngle(pairs.gt[k].rotation().transpose() *
-                                          pairs.est[k].rotation()) *
-                  kRadToDeg);
+    rot.push_back(
+        geometry::RotationAngle(pairs.gt[k].rotation().transpose() * pairs.est[k].rotation()) *
+        kRadToDeg);
   }
   return {core::Summarize(trans), core::Summarize(rot)};
 }
@@ -148,10 +148,9 @@ DriftResult ComputeKittiDrift(const AlignedPairs& pairs, const DriftOptions& opt
   if (result.segments == 0) {
     const double shortest = *std::min_element(options.lengths_m.begin(), options.lengths_m.end());
     const double path = dist.empty() ? 0.0 : dist.back();
-    result.reason = path < shortest
-                        ? fmt::format("path {:.1f} m < {:g} m", path, shortest)
-                        : fmt::format("path {:.1f} m: no segment longer than {:g} m", path,
-                                      shortest);
+    result.reason = path < shortest ? fmt::format("path {:.1f} m < {:g} m", path, shortest)
+                                    : fmt::format("path {:.1f} m: no segment longer than {:g} m",
+                                                  path, shortest);
     return result;
   }
   const double count = static_cast<double>(result.segments);

@@ -74,12 +74,12 @@ struct DriftLength {
 };
 
 struct DriftResult {
-  bool available = false;   ///< false when no segment fits (path shorter than every length)
-  std::string reason;       ///< why not available, e.g. "path 42.1 m < 100 m"
-  int step_frames = 10;     ///< first-frame step used
+  bool available = false;  ///< false when no segment fits (path shorter than every length)
+  std::string reason;      ///< why not available, e.g. "path 42.1 m < 100 m"
+  int step_frames = 10;    ///< first-frame step used
   std::size_t segments = 0;
-  double t_rel_percent = 0;       ///< over all segments of all lengths
-  double r_rel_deg_per_100m = 0;  ///< over all segments of all lengths
+  double t_rel_percent = 0;             ///< over all segments of all lengths
+  double r_rel_deg_per_100m = 0;        ///< over all segments of all lengths
   std::vector<DriftLength> per_length;  ///< lengths with at least one segment
 };
 DriftResult ComputeKittiDrift(const AlignedPairs& pairs, const DriftOptions& options = {});

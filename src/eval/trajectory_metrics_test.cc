@@ -34,8 +34,8 @@ io::Trajectory StraightLine(std::size_t n, double spacing) {
 /// The same trajectory with every position scaled by `factor` about the origin.
 io::Trajectory Scaled(io::Trajectory t, double factor) {
   for (auto& pose : t) {
-    pose.T_world_body = geometry::SE3(pose.T_world_body.rotation(),
-                                      factor * pose.T_world_body.translation());
+    pose.T_world_body =
+        geometry::SE3(pose.T_world_body.rotation(), factor * pose.T_world_body.translation());
   }
   return t;
 }
@@ -47,8 +47,8 @@ TEST(Rpe, ConstantPerStepErrorIsMeasuredExactly) {
                             geometry::Vec3(0.01, -0.02, 0.005));
   io::Trajectory est = gt;
   for (std::size_t k = 1; k < gt.size(); ++k) {
-    est[k].T_world_body = est[k - 1].T_world_body *
-                          (gt[k - 1].T_world_body.Inverse() * gt[k].T_world_body) * delta;
+    est[k].T_world_body =
+        est[k - 1].T_world_body * (gt[k - 1].T_world_body.Inverse() * gt[k].T_world_body) * delta;
   }
   const RpeResult rpe = ComputeRpe(Pairs(gt, est));
   const double expected_t = delta.translation().norm();  // sqrt(0.000525) = 0.0229129 m

@@ -22,9 +22,9 @@ using Json = nlohmann::ordered_json;
 Json StatsJson(const core::Summary& s) {
   Json j;
   j["count"] = s.count;
-  for (const auto& [key, value] : {std::pair{"rmse", s.rmse}, std::pair{"mean", s.mean},
-                                   std::pair{"median", s.median}, std::pair{"std", s.stddev},
-                                   std::pair{"min", s.min}, std::pair{"max", s.max}}) {
+  for (const auto& [key, value] :
+       {std::pair{"rmse", s.rmse}, std::pair{"mean", s.mean}, std::pair{"median", s.median},
+        std::pair{"std", s.stddev}, std::pair{"min", s.min}, std::pair{"max", s.max}}) {
     if (s.count == 0) {
       j[key] = nullptr;
     } else {
@@ -46,8 +46,8 @@ Json MatrixJson(const Eigen::MatrixXd& M) {
 
 std::string StatsRow(const char* label, const core::Summary& s) {
   if (s.count == 0) return fmt::format("  {:<22}{:>10}\n", label, "n/a");
-  return fmt::format("  {:<22}{:>10.4f}{:>10.4f}{:>10.4f}{:>10.4f}{:>10.4f}{:>8}\n", label,
-                     s.rmse, s.mean, s.median, s.stddev, s.max, s.count);
+  return fmt::format("  {:<22}{:>10.4f}{:>10.4f}{:>10.4f}{:>10.4f}{:>10.4f}{:>8}\n", label, s.rmse,
+                     s.mean, s.median, s.stddev, s.max, s.count);
 }
 
 std::string RpeDeltaText(const RpeOptions& options) {
@@ -90,10 +90,9 @@ TrajectoryReport EvaluateTrajectory(const io::Trajectory& gt, const io::Trajecto
             ? fmt::format("only {} estimated poses have a ground-truth pose within {:g} s "
                           "(need at least {}); check the tolerance (--max-dt) and that both "
                           "files use the same clock and time unit (seconds)",
-                          report.associated, static_cast<double>(options.max_dt_ns) * 1e-9,
-                          needed)
-            : fmt::format("only {} poses to match by index (need at least {})",
-                          report.associated, needed));
+                          report.associated, static_cast<double>(options.max_dt_ns) * 1e-9, needed)
+            : fmt::format("only {} poses to match by index (need at least {})", report.associated,
+                          needed));
   }
   double dt_sum = 0;
   for (const PosePair& pair : association.pairs) {
@@ -142,26 +141,25 @@ Json ToJson(const TrajectoryReport& report) {
                    {"poses", report.est_poses},
                    {"path_length_m", report.est_length_m}};
   const bool by_time = report.association_mode == AssociationMode::kTimestamp;
-  j["association"] = {
-      {"mode", ToString(report.association_mode)},
-      {"max_dt_s", number_if(by_time, static_cast<double>(report.max_dt_ns) / 1e9)},
-      {"pairs", report.associated},
-      {"mean_abs_dt_s", report.mean_abs_dt_s},
-      {"max_abs_dt_s", report.max_abs_dt_s},
-      {"duration_s", report.duration_s}};
+  j["association"] = {{"mode", ToString(report.association_mode)},
+                      {"max_dt_s", number_if(by_time, static_cast<double>(report.max_dt_ns) / 1e9)},
+                      {"pairs", report.associated},
+                      {"mean_abs_dt_s", report.mean_abs_dt_s},
+                      {"max_abs_dt_s", report.max_abs_dt_s},
+                      {"duration_s", report.duration_s}};
 
   const geometry::Sim3& S = report.T_gt_est;
   geometry::Quat q(S.rotation());
   q.normalize();
   if (q.w() < 0) q.coeffs() = -q.coeffs();
-  j["alignment"] = {{"mode", ToString(report.alignment_mode)},
-                    {"scale", S.scale()},
-                    {"rotation_angle_deg", geometry::RotationAngle(S.rotation()) * kRadToDeg},
-                    {"quaternion_xyzw", {q.x(), q.y(), q.z(), q.w()}},
-                    {"translation", {S.translation().x(), S.translation().y(),
-                                     S.translation().z()}},
-                    {"rotation", MatrixJson(S.rotation())},
-                    {"matrix", MatrixJson(S.Matrix())}};
+  j["alignment"] = {
+      {"mode", ToString(report.alignment_mode)},
+      {"scale", S.scale()},
+      {"rotation_angle_deg", geometry::RotationAngle(S.rotation()) * kRadToDeg},
+      {"quaternion_xyzw", {q.x(), q.y(), q.z(), q.w()}},
+      {"translation", {S.translation().x(), S.translation().y(), S.translation().z()}},
+      {"rotation", MatrixJson(S.rotation())},
+      {"matrix", MatrixJson(S.Matrix())}};
 
   j["ate"] = {{"translation_m", StatsJson(report.ate.translation_m)},
               {"rotation_deg", StatsJson(report.ate.rotation_deg)}};
@@ -204,8 +202,7 @@ std::string FormatReportTable(const TrajectoryReport& r) {
     return text;
   };
   out += fmt::format("  ground truth  {}: {} poses\n", name(r.gt_name, r.gt_format), r.gt_poses);
-  out += fmt::format("  estimate      {}: {} poses\n", name(r.est_name, r.est_format),
-                     r.est_poses);
+  out += fmt::format("  estimate      {}: {} poses\n", name(r.est_name, r.est_format), r.est_poses);
   if (r.association_mode == AssociationMode::kTimestamp) {
     out += fmt::format(
         "  association   by timestamp (max dt {:g} ms): {} pairs, |dt| mean {:.3f} ms, max "
@@ -215,8 +212,9 @@ std::string FormatReportTable(const TrajectoryReport& r) {
   } else {
     out += fmt::format("  association   by index: {} pairs\n", r.associated);
   }
-  out += fmt::format("  path length   ground truth {:.2f} m, estimate {:.2f} m (aligned), {:.1f} s\n",
-                     r.gt_length_m, r.est_length_m, r.duration_s);
+  out +=
+      fmt::format("  path length   ground truth {:.2f} m, estimate {:.2f} m (aligned), {:.1f} s\n",
+                  r.gt_length_m, r.est_length_m, r.duration_s);
   const geometry::Sim3& S = r.T_gt_est;
   const geometry::Vec3 w = geometry::LogSO3(S.rotation());
   const double angle = w.norm();
@@ -231,8 +229,8 @@ std::string FormatReportTable(const TrajectoryReport& r) {
       "t = [{:.4f} {:.4f} {:.4f}] m\n",
       S.scale(), angle * kRadToDeg, axis.x(), axis.y(), axis.z(), t.x(), t.y(), t.z());
   out += "\n";
-  out += fmt::format("  {:<22}{:>10}{:>10}{:>10}{:>10}{:>10}{:>8}\n", "", "rmse", "mean",
-                     "median", "std", "max", "pairs");
+  out += fmt::format("  {:<22}{:>10}{:>10}{:>10}{:>10}{:>10}{:>8}\n", "", "rmse", "mean", "median",
+                     "std", "max", "pairs");
   out += StatsRow("ATE translation [m]", r.ate.translation_m);
   out += StatsRow("ATE rotation [deg]", r.ate.rotation_deg);
   const std::string delta = RpeDeltaText(r.rpe.options);
@@ -246,8 +244,7 @@ std::string FormatReportTable(const TrajectoryReport& r) {
     out += fmt::format(
         "  KITTI drift   t_rel {:.4f} %, r_rel {:.4f} deg/100 m over {} segments (first frame "
         "every {})\n",
-        r.drift.t_rel_percent, r.drift.r_rel_deg_per_100m, r.drift.segments,
-        r.drift.step_frames);
+        r.drift.t_rel_percent, r.drift.r_rel_deg_per_100m, r.drift.segments, r.drift.step_frames);
     out += fmt::format("  {:>12}{:>10}{:>12}{:>18}\n", "length [m]", "segments", "t_rel [%]",
                        "r_rel [deg/100m]");
     for (const DriftLength& per : r.drift.per_length) {

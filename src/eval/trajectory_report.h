@@ -29,25 +29,25 @@ struct TrajectoryEvalOptions {
 };
 
 struct TrajectoryReport {
-  std::string gt_name;   ///< free text for the output, e.g. the file name
-  std::string est_name;  ///< free text for the output, e.g. the file name
+  std::string gt_name;     ///< free text for the output, e.g. the file name
+  std::string est_name;    ///< free text for the output, e.g. the file name
   std::string gt_format;   ///< "tum", "kitti" or empty when not from a file
   std::string est_format;  ///< "tum", "kitti" or empty when not from a file
   std::size_t gt_poses = 0;
   std::size_t est_poses = 0;
 
   AssociationMode association_mode = AssociationMode::kTimestamp;
-  int64_t max_dt_ns = 0;          ///< tolerance used (timestamp mode)
-  std::size_t associated = 0;     ///< number of pose pairs every metric uses
-  double mean_abs_dt_s = 0;       ///< mean |t_gt − t_est| over the pairs
-  double max_abs_dt_s = 0;        ///< max |t_gt − t_est| over the pairs
+  int64_t max_dt_ns = 0;       ///< tolerance used (timestamp mode)
+  std::size_t associated = 0;  ///< number of pose pairs every metric uses
+  double mean_abs_dt_s = 0;    ///< mean |t_gt − t_est| over the pairs
+  double max_abs_dt_s = 0;     ///< max |t_gt − t_est| over the pairs
 
   AlignmentMode alignment_mode = AlignmentMode::kSE3;
-  geometry::Sim3 T_gt_est;        ///< applied to the estimate (identity for none)
+  geometry::Sim3 T_gt_est;  ///< applied to the estimate (identity for none)
 
-  double gt_length_m = 0;         ///< ground-truth path length over the associated poses
-  double est_length_m = 0;        ///< aligned estimate's path length over the associated poses
-  double duration_s = 0;          ///< ground-truth time span of the associated poses
+  double gt_length_m = 0;   ///< ground-truth path length over the associated poses
+  double est_length_m = 0;  ///< aligned estimate's path length over the associated poses
+  double duration_s = 0;    ///< ground-truth time span of the associated poses
 
   AteResult ate;
   RpeResult rpe;

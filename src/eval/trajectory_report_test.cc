@@ -108,8 +108,8 @@ TEST(TrajectoryReport, ScaleDriftIsRemovedBySim3ButNotBySe3) {
   const io::Trajectory gt = testdata::MakeSmoothPath(600);
   io::Trajectory est = gt;
   for (auto& pose : est) {
-    pose.T_world_body = geometry::SE3(pose.T_world_body.rotation(),
-                                      1.01 * pose.T_world_body.translation());
+    pose.T_world_body =
+        geometry::SE3(pose.T_world_body.rotation(), 1.01 * pose.T_world_body.translation());
   }
   TrajectoryEvalOptions options;
   options.alignment = AlignmentMode::kSE3;
@@ -162,8 +162,8 @@ TEST(TrajectoryReport, UnusableInputsThrowInputError) {
               HasSubstr("only 0 estimated poses have a ground-truth pose within 0.01 s"));
   io::Trajectory line;
   for (int k = 0; k < 20; ++k) {
-    line.push_back({k * 100'000'000, geometry::SE3(geometry::Mat3::Identity(),
-                                                   geometry::Vec3(k, 0, 0))});
+    line.push_back(
+        {k * 100'000'000, geometry::SE3(geometry::Mat3::Identity(), geometry::Vec3(k, 0, 0))});
   }
   EXPECT_THAT(InputErrorOf([&] { EvaluateTrajectory(line, line); }),
               HasSubstr("cannot align with se3"));

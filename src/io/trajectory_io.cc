@@ -56,7 +56,9 @@ std::vector<DataLine> SplitDataLines(const std::string& text) {
   return lines;
 }
 
-std::string Where(const fs::path& path, int line) { return path.string() + ":" + std::to_string(line); }
+std::string Where(const fs::path& path, int line) {
+  return path.string() + ":" + std::to_string(line);
+}
 
 std::string Quoted(std::string_view field) {
   constexpr std::size_t kMax = 40;
@@ -82,20 +84,19 @@ double ParseNumber(const fs::path& path, const DataLine& line, std::size_t index
                           label + " " + Quoted(line.fields[index]) + " is not a number");
   }
   if (!std::isfinite(value)) {
-    core::ThrowInputError(Where(path, line.number),
-                          label + " is " + std::string(line.fields[index]) +
-                              "; poses must be finite numbers");
+    core::ThrowInputError(
+        Where(path, line.number),
+        label + " is " + std::string(line.fields[index]) + "; poses must be finite numbers");
   }
   return value;
 }
 
 void CheckIncreasing(const fs::path& path, int line, const Trajectory& trajectory, int64_t t_ns) {
   if (!trajectory.empty() && t_ns <= trajectory.back().t_ns) {
-    core::ThrowInputError(Where(path, line),
-                          "time " + FormatNsAsSeconds(t_ns) +
-                              " s is not after the previous pose's " +
-                              FormatNsAsSeconds(trajectory.back().t_ns) +
-                              " s; times must increase strictly");
+    core::ThrowInputError(Where(path, line), "time " + FormatNsAsSeconds(t_ns) +
+                                                 " s is not after the previous pose's " +
+                                                 FormatNsAsSeconds(trajectory.back().t_ns) +
+                                                 " s; times must increase strictly");
   }
 }
 
@@ -222,8 +223,7 @@ Trajectory ReadTrajectoryTum(const fs::path& path) {
       core::ThrowInputError(Where(path, line.number), what.str());
     }
     CheckIncreasing(path, line.number, trajectory, *t_ns);
-    trajectory.push_back(
-        {*t_ns, geometry::SE3(q.normalized(), geometry::Vec3(v[1], v[2], v[3]))});
+    trajectory.push_back({*t_ns, geometry::SE3(q.normalized(), geometry::Vec3(v[1], v[2], v[3]))});
   }
   return trajectory;
 }
@@ -247,8 +247,8 @@ Trajectory ReadTrajectoryKitti(const fs::path& path, const std::vector<int64_t>*
                                 std::to_string(line.fields.size()) + " fields");
     }
     geometry::Mat4 M = geometry::Mat4::Identity();
-    static constexpr std::array<const char*, 12> kNames = {
-        "r11", "r12", "r13", "tx", "r21", "r22", "r23", "ty", "r31", "r32", "r33", "tz"};
+    static constexpr std::array<const char*, 12> kNames = {"r11", "r12", "r13", "tx",  "r21", "r22",
+                                                           "r23", "ty",  "r31", "r32", "r33", "tz"};
     for (std::size_t i = 0; i < 12; ++i) M(i / 4, i % 4) = ParseNumber(path, line, i, kNames[i]);
     const geometry::Mat3 R = M.topLeftCorner<3, 3>();
     const double off = (R.transpose() * R - geometry::Mat3::Identity()).norm();
@@ -258,9 +258,8 @@ Trajectory ReadTrajectoryKitti(const fs::path& path, const std::vector<int64_t>*
            << ", det = " << R.determinant() << "); expected an orthonormal matrix with det +1";
       core::ThrowInputError(Where(path, line.number), what.str());
     }
-    const int64_t t_ns = times_ns != nullptr
-                             ? (*times_ns)[k]
-                             : static_cast<int64_t>(k) * kKittiDefaultFramePeriodNs;
+    const int64_t t_ns =
+        times_ns != nullptr ? (*times_ns)[k] : static_cast<int64_t>(k) * kKittiDefaultFramePeriodNs;
     CheckIncreasing(path, line.number, trajectory, t_ns);
     trajectory.push_back({t_ns, geometry::SE3::FromMatrix(M)});
   }

@@ -82,8 +82,8 @@ class ByteReader {
   std::string String(const std::string& field, std::uint32_t max_size) {
     const std::uint32_t size = U32(field + " length");
     if (size > max_size) {
-      Fail(field, "length " + std::to_string(size) + " exceeds the limit " +
-                      std::to_string(max_size));
+      Fail(field,
+           "length " + std::to_string(size) + " exceeds the limit " + std::to_string(max_size));
     }
     Need(size, field);
     std::string s(data_.substr(pos_, size));
@@ -169,14 +169,15 @@ std::string SerializeDecoder(const SdfDecoder& decoder) {
 
 SdfDecoder ParseDecoder(std::string_view bytes, const std::string& where) {
   ByteReader r(bytes, where);
-  if (bytes.size() < kDecoderMagic.size() || bytes.substr(0, kDecoderMagic.size()) != kDecoderMagic) {
+  if (bytes.size() < kDecoderMagic.size() ||
+      bytes.substr(0, kDecoderMagic.size()) != kDecoderMagic) {
     r.Fail("magic", "not a decoder file (the first 8 bytes are not \\x89DSDF\\r\\n\\x1a)");
   }
   r.U64("magic");  // skip the 8 magic bytes
   const std::uint32_t version = r.U32("version");
   if (version != kDecoderFormatVersion) {
-    r.Fail("version", "unsupported format version " + std::to_string(version) + " (this build reads " +
-                          std::to_string(kDecoderFormatVersion) + ")");
+    r.Fail("version", "unsupported format version " + std::to_string(version) +
+                          " (this build reads " + std::to_string(kDecoderFormatVersion) + ")");
   }
   DecoderInfo info;
   info.class_name = r.String("class_name", kMaxClassName);
@@ -187,14 +188,16 @@ SdfDecoder ParseDecoder(std::string_view bytes, const std::string& where) {
   const std::uint32_t num_reinject = r.U32("reinject_count");
   if (num_reinject > 64) r.Fail("reinject_count", std::to_string(num_reinject) + " exceeds 64");
   a.reinject_layers.clear();
-  for (std::uint32_t i = 0; i < num_reinject; ++i) a.reinject_layers.push_back(r.I32("reinject_layers"));
+  for (std::uint32_t i = 0; i < num_reinject; ++i)
+    a.reinject_layers.push_back(r.I32("reinject_layers"));
   try {
     a.Check();
   } catch (const std::invalid_argument& e) {
     r.Fail("architecture", e.what());
   }
   for (int row = 0; row < 3; ++row) {
-    for (int col = 0; col < 3; ++col) info.canonical_rotation(row, col) = r.Finite("canonical_rotation");
+    for (int col = 0; col < 3; ++col)
+      info.canonical_rotation(row, col) = r.Finite("canonical_rotation");
   }
   info.canonical_scale = r.Finite("canonical_scale");
   info.metres_per_unit = r.Finite("metres_per_unit");

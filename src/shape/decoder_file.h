@@ -12,7 +12,10 @@ namespace dspslam::shape {
 
 /// First 8 bytes of every decoder file ("\x89DSDF\r\n\x1a": a non-ASCII byte, the name, and a
 /// CR-LF and Ctrl-Z pair that reveal text-mode mangling).
-inline constexpr std::string_view kDecoderMagic{"\x89" "DSDF\r\n\x1a", 8};
+inline constexpr std::string_view kDecoderMagic{
+    "\x89"
+    "DSDF\r\n\x1a",
+    8};
 /// The format version this code writes and reads.
 inline constexpr std::uint32_t kDecoderFormatVersion = 1;
 /// Bytes of the trailing checksum.

@@ -76,7 +76,8 @@ TEST(DeepSdfConverter, ParityWithPyTorch) {
     max_value = std::max<double>(max_value, expected.cwiseAbs().maxCoeff());
   }
   RecordProperty("max_abs_difference", std::to_string(max_diff));
-  std::fprintf(stderr, "DeepSDF parity: max |C++ - PyTorch| = %.3g over 4000 points (max |sdf| %.3g)\n",
+  std::fprintf(stderr,
+               "DeepSDF parity: max |C++ - PyTorch| = %.3g over 4000 points (max |sdf| %.3g)\n",
                max_diff, max_value);
   EXPECT_LE(max_diff, 1e-5);
   EXPECT_GT(max_value, 1e-3);  // the outputs are not all trivially zero

@@ -51,13 +51,13 @@ inline float ClampedL1(float predicted, float target, float delta, float* deriva
 
 // Gradient of one chunk of a mini-batch (consecutive shapes, `points` samples each).
 struct ChunkWork {
-  std::vector<int> shapes;   // training shape indices
-  Eigen::Matrix3Xf x;        // 3 × n samples, shape by shape
-  Eigen::VectorXf target;    // n
+  std::vector<int> shapes;  // training shape indices
+  Eigen::Matrix3Xf x;       // 3 × n samples, shape by shape
+  Eigen::VectorXf target;   // n
   // Outputs.
   std::vector<Eigen::MatrixXf> d_weight;
   std::vector<Eigen::VectorXf> d_bias;
-  Eigen::MatrixXf d_code;    // code_size × shapes.size()
+  Eigen::MatrixXf d_code;  // code_size × shapes.size()
   double loss_sum = 0.0;
   // Scratch.
   std::vector<Eigen::MatrixXf> act;
@@ -261,7 +261,8 @@ DecoderTrainingResult TrainDecoder(const std::vector<SdfSamples>& shapes,
   for (int epoch = 0; epoch < options.epochs; ++epoch) {
     double factor = 1.0;
     for (double f : options.lr_drops) {
-      if (epoch >= static_cast<int>(std::lround(f * options.epochs))) factor *= options.lr_drop_factor;
+      if (epoch >= static_cast<int>(std::lround(f * options.epochs)))
+        factor *= options.lr_drop_factor;
     }
     const float lr_w = static_cast<float>(options.decoder_learning_rate * factor);
     const float lr_z = static_cast<float>(options.code_learning_rate * factor);
@@ -276,7 +277,8 @@ DecoderTrainingResult TrainDecoder(const std::vector<SdfSamples>& shapes,
     double epoch_count = 0.0;
     for (int round = 0; round < rounds; ++round) {
       std::iota(shape_order.begin(), shape_order.end(), 0);
-      for (int i = num_shapes - 1; i > 0; --i) std::swap(shape_order[i], shape_order[rng.Index(i + 1)]);
+      for (int i = num_shapes - 1; i > 0; --i)
+        std::swap(shape_order[i], shape_order[rng.Index(i + 1)]);
       for (int first = 0; first < num_shapes; first += options.shapes_per_batch) {
         const int batch = std::min(options.shapes_per_batch, num_shapes - first);
         const int num_chunks = (batch + options.chunk_shapes - 1) / options.chunk_shapes;
@@ -342,8 +344,8 @@ DecoderTrainingResult TrainDecoder(const std::vector<SdfSamples>& shapes,
                     ? spdlog::level::info
                     : spdlog::level::debug,
                 "train-decoder {}: epoch {}/{} loss {:.6f} mean |z| {:.3f} lr {:.2g} ({:.1f} s)",
-                 class_name, progress.epoch, progress.epochs, loss, progress.mean_code_norm,
-                 progress.decoder_learning_rate, progress.elapsed_s);
+                class_name, progress.epoch, progress.epochs, loss, progress.mean_code_norm,
+                progress.decoder_learning_rate, progress.elapsed_s);
     if (options.on_epoch) options.on_epoch(progress);
   }
   result.final_loss = result.epoch_losses.back();
@@ -365,7 +367,8 @@ DecoderTrainingResult TrainDecoder(const std::vector<SdfSamples>& shapes,
   Eigen::Index total_samples = 0;
   for (const SdfSamples& s : shapes) total_samples += s.size();
   std::ostringstream text;
-  text << provenance << (provenance.empty() ? "" : "\n") << "trainer: dspslam TrainDecoder (auto-decoder, clamped L1, Adam)"
+  text << provenance << (provenance.empty() ? "" : "\n")
+       << "trainer: dspslam TrainDecoder (auto-decoder, clamped L1, Adam)"
        << "\narchitecture: " << a.Describe() << "\nshapes: " << num_shapes
        << ", samples: " << total_samples << "\nepochs: " << options.epochs
        << ", batch: " << options.shapes_per_batch << " shapes x " << points << " points"
@@ -375,8 +378,8 @@ DecoderTrainingResult TrainDecoder(const std::vector<SdfSamples>& shapes,
   for (double f : options.lr_drops) text << " " << FormatDouble(f);
   text << " of the epochs\nclamp: " << FormatDouble(options.clamp_distance)
        << ", code regularisation: " << FormatDouble(options.code_regularisation)
-       << "\nseed: " << options.seed << "\nfinal loss (mean clamped L1, normalised): "
-       << FormatDouble(result.final_loss);
+       << "\nseed: " << options.seed
+       << "\nfinal loss (mean clamped L1, normalised): " << FormatDouble(result.final_loss);
   info.provenance = text.str();
   result.decoder = SdfDecoder(a, std::move(params), std::move(info));
   result.codes = codes;
@@ -466,7 +469,8 @@ double MeanClampedL1(const SdfDecoder& decoder, const SdfSamples& samples,
 }  // namespace
 
 SdfFitResult FitCodeToSdfSamples(const SdfDecoder& decoder, const SdfSamples& samples,
-                                 const SdfFitOptions& options, const Eigen::VectorXf* initial_code) {
+                                 const SdfFitOptions& options,
+                                 const Eigen::VectorXf* initial_code) {
   options.Check();
   const core::Timer timer;
   const Eigen::Index n = samples.size();
@@ -478,9 +482,9 @@ SdfFitResult FitCodeToSdfSamples(const SdfDecoder& decoder, const SdfSamples& sa
   if (code.size() != c) throw std::invalid_argument("FitCodeToSdfSamples: wrong initial code size");
   const float delta = static_cast<float>(
       options.clamp_distance > 0.0 ? options.clamp_distance : decoder.info().clamp_distance);
-  const float lambda = static_cast<float>(options.code_regularisation >= 0.0
-                                              ? options.code_regularisation
-                                              : decoder.info().code_regularisation);
+  const float lambda =
+      static_cast<float>(options.code_regularisation >= 0.0 ? options.code_regularisation
+                                                            : decoder.info().code_regularisation);
   DecoderWorkspace ws;
   SdfFitResult result;
   result.initial_loss = MeanClampedL1(decoder, samples, code, delta, &ws);
@@ -497,10 +501,10 @@ SdfFitResult FitCodeToSdfSamples(const SdfDecoder& decoder, const SdfSamples& sa
   AdamMoments adam;
   adam.Init(c, 1);
   Eigen::Index cursor = 0;
-  const double decay =
-      options.iterations > 1
-          ? std::pow(options.final_learning_rate / options.learning_rate, 1.0 / (options.iterations - 1))
-          : 1.0;
+  const double decay = options.iterations > 1
+                           ? std::pow(options.final_learning_rate / options.learning_rate,
+                                      1.0 / (options.iterations - 1))
+                           : 1.0;
   for (int it = 0; it < options.iterations; ++it) {
     for (Eigen::Index j = 0; j < batch; ++j) {
       const Eigen::Index i = order[(cursor + j) % n];
@@ -537,7 +541,8 @@ Mesh DecoderMesh(const SdfDecoder& decoder, const Eigen::VectorXf& code, int res
                                                                  Eigen::VectorXf* out) mutable {
     decoder.Evaluate(p, code, out, &ws);
   };
-  const Eigen::AlignedBox3d box(Eigen::Vector3d::Constant(-extent), Eigen::Vector3d::Constant(extent));
+  const Eigen::AlignedBox3d box(Eigen::Vector3d::Constant(-extent),
+                                Eigen::Vector3d::Constant(extent));
   return MarchingCubes(sdf, box, options);
 }
 
@@ -561,8 +566,8 @@ HeldOutReport EvaluateHeldOut(const SdfDecoder& decoder, const ShapeFamily& fami
     const SdfFitResult fit = FitCodeToSdfSamples(decoder, samples, options.fit);
     out.fit_loss = fit.loss;
     out.fit_ms = fit.time_ms;
-    const Mesh predicted = DenormaliseMesh(
-        DecoderMesh(decoder, fit.code, options.mesh_resolution), samples.normalisation);
+    const Mesh predicted = DenormaliseMesh(DecoderMesh(decoder, fit.code, options.mesh_resolution),
+                                           samples.normalisation);
     const Mesh reference = shape.ToMesh(options.reference_resolution);
     out.diagonal_m = shape.BoxDimensions().norm();
     if (predicted.empty()) {

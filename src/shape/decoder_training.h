@@ -37,31 +37,31 @@ DecoderArchitecture ShippedArchitecture();
 
 /// Progress report after each epoch.
 struct TrainingProgress {
-  int epoch = 0;               ///< 1-based
+  int epoch = 0;  ///< 1-based
   int epochs = 0;
-  double loss = 0.0;           ///< mean clamped L1 of the epoch (normalised units)
-  double mean_code_norm = 0.0; ///< mean |z_s|
+  double loss = 0.0;            ///< mean clamped L1 of the epoch (normalised units)
+  double mean_code_norm = 0.0;  ///< mean |z_s|
   double decoder_learning_rate = 0.0;
   double elapsed_s = 0.0;
 };
 
 struct DecoderTrainingOptions {
   DecoderArchitecture architecture = ShippedArchitecture();  ///< network to train
-  int epochs = 30;                      ///< passes over all samples
-  int shapes_per_batch = 8;             ///< shapes in one mini-batch
+  int epochs = 30;                                           ///< passes over all samples
+  int shapes_per_batch = 8;                                  ///< shapes in one mini-batch
   int points_per_shape = 1024;          ///< samples per shape in one mini-batch
   int chunk_shapes = 4;                 ///< shapes per gradient chunk (fixes the arithmetic)
   double decoder_learning_rate = 1e-3;  ///< Adam step of the network weights
   double code_learning_rate = 3e-3;     ///< Adam step of the codes
   std::vector<double> lr_drops = {0.5, 0.75, 0.9};  ///< epoch fractions where rates drop
-  double lr_drop_factor = 0.4;          ///< factor applied at each drop
-  double clamp_distance = 0.1;          ///< δ (normalised units)
-  double code_regularisation = 1e-4;    ///< λ
-  double code_init_stddev = 0.0;        ///< initial codes N(0, σ²); 0 = 1/√code_size
-  bool geometric_init = true;           ///< start from a sphere SDF (SdfDecoder::Random)
-  float init_sphere_radius = 0.5f;      ///< its radius (normalised units)
-  int threads = 2;                      ///< worker threads for the gradient chunks
-  std::uint64_t seed = 0;               ///< weights, codes and batch order
+  double lr_drop_factor = 0.4;                      ///< factor applied at each drop
+  double clamp_distance = 0.1;                      ///< δ (normalised units)
+  double code_regularisation = 1e-4;                ///< λ
+  double code_init_stddev = 0.0;    ///< initial codes N(0, σ²); 0 = 1/√code_size
+  bool geometric_init = true;       ///< start from a sphere SDF (SdfDecoder::Random)
+  float init_sphere_radius = 0.5f;  ///< its radius (normalised units)
+  int threads = 2;                  ///< worker threads for the gradient chunks
+  std::uint64_t seed = 0;           ///< weights, codes and batch order
   /// Called after every epoch (also logged with spdlog at info level).
   std::function<void(const TrainingProgress&)> on_epoch;
   /// Throws std::invalid_argument naming the field.
@@ -103,13 +103,13 @@ std::vector<SdfSamples> SampleMeshFolder(const std::filesystem::path& dir,
 // Code-only fit (full-view reconstruction of a shape at its known pose)
 
 struct SdfFitOptions {
-  int iterations = 300;             ///< Adam steps
-  int batch_size = 8192;            ///< samples per step (all when ≥ the number of samples)
-  double learning_rate = 1e-2;      ///< Adam step of the code
+  int iterations = 300;               ///< Adam steps
+  int batch_size = 8192;              ///< samples per step (all when ≥ the number of samples)
+  double learning_rate = 1e-2;        ///< Adam step of the code
   double final_learning_rate = 1e-3;  ///< reached by exponential decay at the last step
-  double clamp_distance = 0.0;      ///< δ; 0 = the decoder's info().clamp_distance
-  double code_regularisation = -1;  ///< λ of λ|z|²; negative = the decoder's
-  std::uint64_t seed = 0;           ///< mini-batch selection
+  double clamp_distance = 0.0;        ///< δ; 0 = the decoder's info().clamp_distance
+  double code_regularisation = -1;    ///< λ of λ|z|²; negative = the decoder's
+  std::uint64_t seed = 0;             ///< mini-batch selection
   /// Throws std::invalid_argument naming the field.
   void Check() const;
 };
@@ -141,22 +141,22 @@ Mesh DenormaliseMesh(const Mesh& mesh, const SdfNormalisation& normalisation);
 /// code fitted with FitCodeToSdfSamples at the known pose and scale, the decoder meshed
 /// (DecoderMesh) and compared with the family mesh (CompareMeshes, two-sided mean Chamfer).
 struct HeldOutOptions {
-  int shapes = 10;                          ///< held-out shapes
-  std::uint64_t first_seed = 1'000'000;     ///< their parameter seeds (training uses 0 … N−1)
-  SdfSampleOptions samples;                 ///< dense samples of each shape
-  SdfFitOptions fit;                        ///< the code fit
-  int mesh_resolution = 64;                 ///< decoder marching-cubes cells per axis
-  int reference_resolution = 128;           ///< family mesh resolution
-  int threads = 2;                          ///< shapes evaluated in parallel
+  int shapes = 10;                       ///< held-out shapes
+  std::uint64_t first_seed = 1'000'000;  ///< their parameter seeds (training uses 0 … N−1)
+  SdfSampleOptions samples;              ///< dense samples of each shape
+  SdfFitOptions fit;                     ///< the code fit
+  int mesh_resolution = 64;              ///< decoder marching-cubes cells per axis
+  int reference_resolution = 128;        ///< family mesh resolution
+  int threads = 2;                       ///< shapes evaluated in parallel
 };
 
 struct HeldOutShape {
   std::uint64_t seed = 0;
-  double chamfer_m = 0.0;       ///< two-sided mean Chamfer distance (metres)
-  double diagonal_m = 0.0;      ///< box diagonal of the reference shape (metres)
-  double chamfer_percent = 0.0; ///< 100 · chamfer / diagonal
-  double fscore = 0.0;          ///< F-score at 1 % of the largest box dimension
-  double fit_loss = 0.0;        ///< final mean clamped L1 of the fit
+  double chamfer_m = 0.0;        ///< two-sided mean Chamfer distance (metres)
+  double diagonal_m = 0.0;       ///< box diagonal of the reference shape (metres)
+  double chamfer_percent = 0.0;  ///< 100 · chamfer / diagonal
+  double fscore = 0.0;           ///< F-score at 1 % of the largest box dimension
+  double fit_loss = 0.0;         ///< final mean clamped L1 of the fit
   double fit_ms = 0.0;
 };
 

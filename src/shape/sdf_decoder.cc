@@ -1,8 +1,8 @@
 #include "shape/sdf_decoder.h"
 
 #include <algorithm>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
@@ -36,10 +36,9 @@ enum class Epilogue { kStore, kBiasRelu, kMask };
 #ifdef DSPSLAM_DECODER_AVX2
 // C[i0:i0+R, j0:j0+NC] = A[i0:i0+R, :] · B[:, j0:j0+NC] (+ epilogue); column-major, R ∈ {8, 16}.
 template <int R, int NC, Epilogue E>
-__attribute__((target("avx2,fma"))) inline void Tile(int k, const float* A, int lda,
-                                                        const float* B, int ldb, float* C, int ldc,
-                                                        const float* bias, const float* mask,
-                                                        int ldm) {
+__attribute__((target("avx2,fma"))) inline void Tile(int k, const float* A, int lda, const float* B,
+                                                     int ldb, float* C, int ldc, const float* bias,
+                                                     const float* mask, int ldm) {
   constexpr int V = R / 8;
   __m256 acc[NC][V];
   for (int c = 0; c < NC; ++c) {
@@ -70,8 +69,8 @@ __attribute__((target("avx2,fma"))) inline void Tile(int k, const float* A, int 
 
 template <Epilogue E>
 __attribute__((target("avx2,fma"))) void GemmAvx2(int m, int n, int k, const float* A, int lda,
-                                                   const float* B, int ldb, float* C, int ldc,
-                                                   const float* bias, const float* mask, int ldm) {
+                                                  const float* B, int ldb, float* C, int ldc,
+                                                  const float* bias, const float* mask, int ldm) {
   constexpr int NC = 6;
   int j = 0;
   for (; j + NC <= n; j += NC) {
@@ -134,7 +133,8 @@ void DecoderArchitecture::Check() const {
   int previous = 0;
   for (int layer : reinject_layers) {
     if (layer < 1 || layer > hidden_layers - 1) {
-      fail("reinject_layers", "layer " + std::to_string(layer) + " is outside [1, hidden_layers − 1]");
+      fail("reinject_layers",
+           "layer " + std::to_string(layer) + " is outside [1, hidden_layers − 1]");
     }
     if (layer <= previous) fail("reinject_layers", "must be strictly increasing");
     previous = layer;
@@ -146,8 +146,7 @@ void DecoderArchitecture::Check() const {
 
 bool DecoderArchitecture::TakesInput(int layer) const {
   if (layer == 0) return true;
-  return std::find(reinject_layers.begin(), reinject_layers.end(), layer) !=
-         reinject_layers.end();
+  return std::find(reinject_layers.begin(), reinject_layers.end(), layer) != reinject_layers.end();
 }
 
 int DecoderArchitecture::LayerOutputs(int layer) const {
@@ -213,10 +212,12 @@ SdfDecoder::SdfDecoder(DecoderArchitecture architecture, std::vector<DecoderLaye
       Invalid(name + " bias has " + std::to_string(layer.bias.size()) + " values, expected " +
               std::to_string(a.LayerOutputs(l)));
     }
-    if (!AllFinite(layer.weight) || !AllFinite(layer.bias)) Invalid(name + " has non-finite values");
+    if (!AllFinite(layer.weight) || !AllFinite(layer.bias))
+      Invalid(name + " has non-finite values");
   }
   const Eigen::Matrix3f& R = info_.canonical_rotation;
-  if (!R.allFinite() || (R.transpose() * R - Eigen::Matrix3f::Identity()).cwiseAbs().maxCoeff() > 1e-4f ||
+  if (!R.allFinite() ||
+      (R.transpose() * R - Eigen::Matrix3f::Identity()).cwiseAbs().maxCoeff() > 1e-4f ||
       R.determinant() < 0.0f) {
     Invalid("canonical_rotation is not a rotation matrix");
   }
@@ -473,7 +474,6 @@ void SdfDecoder::BackwardBlock(Eigen::Index n, DecoderWorkspace* ws,
   }
 }
 
-
 // ---------------------------------------------------------------------------------------------
 // AVX2 path
 
@@ -582,9 +582,9 @@ void SdfDecoder::Evaluate(const Eigen::Matrix3Xf& points, const Eigen::VectorXf&
   }
 }
 
-void SdfDecoder::EvaluateWithGradients(const Eigen::Matrix3Xf& points,
-                                       const Eigen::VectorXf& code, Eigen::VectorXf* sdf,
-                                       Eigen::Matrix3Xf* grad_point, Eigen::MatrixXf* grad_code,
+void SdfDecoder::EvaluateWithGradients(const Eigen::Matrix3Xf& points, const Eigen::VectorXf& code,
+                                       Eigen::VectorXf* sdf, Eigen::Matrix3Xf* grad_point,
+                                       Eigen::MatrixXf* grad_code,
                                        DecoderWorkspace* workspace) const {
   if (grad_point == nullptr && grad_code == nullptr) {
     Evaluate(points, code, sdf, workspace);

@@ -37,7 +37,7 @@
 namespace dspslam::shape {
 
 struct DecoderArchitecture {
-  int code_size = 64;  ///< length of the shape code z
+  int code_size = 64;     ///< length of the shape code z
   int hidden_layers = 8;  ///< fully connected hidden layers with ReLU (DeepSDF: 8)
   int width = 512;        ///< units per hidden layer (DeepSDF: 512)
   /// Hidden layers whose input is concatenated with [z, x] again (DeepSDF: {4}); the layer
@@ -128,8 +128,7 @@ class SdfDecoder {
   /// std::invalid_argument when a size disagrees with the architecture, a value is not finite,
   /// the rotation is not a rotation (|RᵀR − I| > 1e-4 or det < 0) or the scale is not positive.
   /// An empty info.mean_code becomes zeros.
-  SdfDecoder(DecoderArchitecture architecture, std::vector<DecoderLayer> layers,
-             DecoderInfo info);
+  SdfDecoder(DecoderArchitecture architecture, std::vector<DecoderLayer> layers, DecoderInfo info);
 
   /// Random weights (for tests, benchmarks and the start of training): PyTorch's nn.Linear
   /// default (uniform ±1/√fan_in) when geometric_init is false; otherwise the geometric
@@ -189,9 +188,9 @@ class SdfDecoder {
   // Layer weights split by input part, with the canonical frame folded into the point columns
   // (w_x · Rᵀ / k) so evaluation runs directly on normalised-frame points.
   struct CompiledLayer {
-    Eigen::MatrixXf w_hidden;    ///< outputs × hidden inputs (empty for layer 0)
-    Eigen::MatrixXf w_code;      ///< outputs × code_size (empty unless TakesInput)
-    Eigen::MatrixXf w_point;     ///< outputs × 3, frame folded in (empty unless TakesInput)
+    Eigen::MatrixXf w_hidden;  ///< outputs × hidden inputs (empty for layer 0)
+    Eigen::MatrixXf w_code;    ///< outputs × code_size (empty unless TakesInput)
+    Eigen::MatrixXf w_point;   ///< outputs × 3, frame folded in (empty unless TakesInput)
     Eigen::VectorXf bias;
     bool takes_input = false;
   };
@@ -208,13 +207,13 @@ class SdfDecoder {
   // The AVX2 path's layout: rows padded to multiples of 8 (zero weights), the point columns
   // appended to the previous layer's activations, so each layer is one GEMM.
   struct FastLayer {
-    int rows = 0;        ///< padded outputs (multiple of 8)
-    int inputs = 0;      ///< columns of `forward` (= ld of the input buffer)
-    int ld = 0;          ///< rows of this layer's activation buffer (rows, + 3 if the next
-                         ///< layer takes the point)
-    Eigen::MatrixXf forward;    ///< rows × inputs: [W_hidden (padded) | W_point (folded)]
-    Eigen::MatrixXf backward;   ///< (previous rows) × rows: W_hiddenᵀ, padded
-    Eigen::MatrixXf gradient;   ///< round8(code_size + 3) × rows: [W_code | W_point]ᵀ, padded
+    int rows = 0;              ///< padded outputs (multiple of 8)
+    int inputs = 0;            ///< columns of `forward` (= ld of the input buffer)
+    int ld = 0;                ///< rows of this layer's activation buffer (rows, + 3 if the next
+                               ///< layer takes the point)
+    Eigen::MatrixXf forward;   ///< rows × inputs: [W_hidden (padded) | W_point (folded)]
+    Eigen::MatrixXf backward;  ///< (previous rows) × rows: W_hiddenᵀ, padded
+    Eigen::MatrixXf gradient;  ///< round8(code_size + 3) × rows: [W_code | W_point]ᵀ, padded
   };
   void CompileFast();
   bool UseFast() const { return kernel_ == DecoderKernel::kAvx2; }

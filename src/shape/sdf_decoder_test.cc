@@ -113,8 +113,7 @@ TEST(SdfDecoder, MatchesDoubleReference) {
   ASSERT_EQ(sdf.size(), 700);
   double max_err = 0.0;
   for (int i = 0; i < points.cols(); ++i) {
-    const double ref =
-        ReferenceSdf(decoder, points.col(i).cast<double>(), code.cast<double>());
+    const double ref = ReferenceSdf(decoder, points.col(i).cast<double>(), code.cast<double>());
     max_err = std::max(max_err, std::abs(ref - sdf(i)));
   }
   EXPECT_LT(max_err, 1e-5);
@@ -158,13 +157,15 @@ TEST(SdfDecoder, GradientsMatchNumericDifferences) {
     for (int k = 0; k < 3; ++k) {
       Eigen::Vector3d dp = Eigen::Vector3d::Zero();
       dp[k] = h;
-      numeric_p[k] = (ReferenceSdf(decoder, p + dp, z) - ReferenceSdf(decoder, p - dp, z)) / (2 * h);
+      numeric_p[k] =
+          (ReferenceSdf(decoder, p + dp, z) - ReferenceSdf(decoder, p - dp, z)) / (2 * h);
     }
     Eigen::VectorXd numeric_z(z.size());
     for (int k = 0; k < z.size(); ++k) {
       Eigen::VectorXd dz = Eigen::VectorXd::Zero(z.size());
       dz[k] = h;
-      numeric_z[k] = (ReferenceSdf(decoder, p, z + dz) - ReferenceSdf(decoder, p, z - dz)) / (2 * h);
+      numeric_z[k] =
+          (ReferenceSdf(decoder, p, z + dz) - ReferenceSdf(decoder, p, z - dz)) / (2 * h);
     }
     const double scale_p = std::max(1e-3, numeric_p.norm());
     const double scale_z = std::max(1e-3, numeric_z.norm());
@@ -274,8 +275,8 @@ TEST(SdfDecoder, Avx2KernelMatchesGeneric) {
     SCOPED_TRACE(a.Describe());
     const SdfDecoder base = SdfDecoder::Random(a, 21, /*geometric_init=*/true);
     DecoderInfo info = base.info();
-    info.canonical_rotation = Eigen::AngleAxisf(-0.4f, Eigen::Vector3f(1, 2, 3).normalized())
-                                  .toRotationMatrix();
+    info.canonical_rotation =
+        Eigen::AngleAxisf(-0.4f, Eigen::Vector3f(1, 2, 3).normalized()).toRotationMatrix();
     info.canonical_scale = 0.8f;
     SdfDecoder fast(a, base.layers(), info);
     fast.set_kernel(DecoderKernel::kAvx2);

@@ -53,8 +53,10 @@ void SdfSampleOptions::Check() const {
     throw std::invalid_argument("SdfSampleOptions." + field + ": " + what);
   };
   if (num_samples < 1) fail("num_samples", "must be ≥ 1");
-  for (auto [name, value] : {std::pair{"fine_sigma", fine_sigma}, {"coarse_sigma", coarse_sigma},
-                             {"wide_sigma", wide_sigma}, {"uniform_radius", uniform_radius}}) {
+  for (auto [name, value] : {std::pair{"fine_sigma", fine_sigma},
+                             {"coarse_sigma", coarse_sigma},
+                             {"wide_sigma", wide_sigma},
+                             {"uniform_radius", uniform_radius}}) {
     if (!(value > 0.0) || !std::isfinite(value)) fail(name, "must be positive");
   }
   for (auto [name, value] : {std::pair{"fine_fraction", fine_fraction},
@@ -134,14 +136,15 @@ Eigen::Matrix3Xd SamplePositions(const Eigen::Matrix3Xd& surface, const SdfSampl
   const int n = o.num_samples;
   const int n_fine = static_cast<int>(std::lround(o.fine_fraction * n));
   const int n_coarse = static_cast<int>(std::lround(o.coarse_fraction * n));
-  const int n_wide = std::min(n - n_fine - n_coarse,
-                              static_cast<int>(std::lround(o.wide_fraction * n)));
+  const int n_wide =
+      std::min(n - n_fine - n_coarse, static_cast<int>(std::lround(o.wide_fraction * n)));
   const int n_near = n_fine + n_coarse + n_wide;
   Eigen::Matrix3Xd out(3, n);
   const int m = static_cast<int>(surface.cols());
   for (int i = 0; i < n_near; ++i) {
-    const double sigma = i < n_fine ? o.fine_sigma : i < n_fine + n_coarse ? o.coarse_sigma
-                                                                            : o.wide_sigma;
+    const double sigma = i < n_fine              ? o.fine_sigma
+                         : i < n_fine + n_coarse ? o.coarse_sigma
+                                                 : o.wide_sigma;
     const Vector3d base = surface.col(i % m);
     const double dx = rng->Normal(), dy = rng->Normal(), dz = rng->Normal();
     out.col(i) = base + sigma * Vector3d(dx, dy, dz);

@@ -79,16 +79,16 @@ struct SdfSamples {
 };
 
 struct SdfSampleOptions {
-  int num_samples = 12000;       ///< samples per shape
-  double fine_sigma = 0.003;     ///< normalised units
+  int num_samples = 12000;    ///< samples per shape
+  double fine_sigma = 0.003;  ///< normalised units
   double fine_fraction = 0.35;
   double coarse_sigma = 0.01;
   double coarse_fraction = 0.35;
   double wide_sigma = 0.05;
   double wide_fraction = 0.15;
-  double uniform_radius = 1.2;   ///< ball of the uniform samples (normalised units)
-  int mesh_resolution = 96;      ///< cells along the longest box axis of a family's surface mesh
-  int sign_rays = 9;             ///< ray directions voting on a mesh sample's sign (odd)
+  double uniform_radius = 1.2;  ///< ball of the uniform samples (normalised units)
+  int mesh_resolution = 96;     ///< cells along the longest box axis of a family's surface mesh
+  int sign_rays = 9;            ///< ray directions voting on a mesh sample's sign (odd)
   /// Throws std::invalid_argument naming the field.
   void Check() const;
 };

@@ -66,7 +66,8 @@ const char* kClasses[] = {"car", "bus", "motorcycle", "pedestrian"};
 MaskStats ComputeMaskStats(const cv::Mat& mask, int max_id) {
   MaskStats s;
   s.area.assign(max_id + 1, 0);
-  std::vector<int> x0(max_id + 1, mask.cols), y0(max_id + 1, mask.rows), x1(max_id + 1, -1), y1(max_id + 1, -1);
+  std::vector<int> x0(max_id + 1, mask.cols), y0(max_id + 1, mask.rows), x1(max_id + 1, -1),
+      y1(max_id + 1, -1);
   for (int y = 0; y < mask.rows; ++y) {
     const uint16_t* row = mask.ptr<uint16_t>(y);
     for (int x = 0; x < mask.cols; ++x) {
@@ -81,14 +82,15 @@ MaskStats ComputeMaskStats(const cv::Mat& mask, int max_id) {
   }
   s.box.resize(max_id + 1);
   for (int id = 0; id <= max_id; ++id) {
-    if (s.area[id] > 0) s.box[id] = cv::Rect(x0[id], y0[id], x1[id] - x0[id] + 1, y1[id] - y0[id] + 1);
+    if (s.area[id] > 0)
+      s.box[id] = cv::Rect(x0[id], y0[id], x1[id] - x0[id] + 1, y1[id] - y0[id] + 1);
   }
   return s;
 }
 
 std::vector<Detection2D> Detect2D(const cv::Mat& mask, const MaskStats& stats,
-                                  const std::vector<SimObject>& objects,
-                                  const DetectorOptions& o, uint64_t key) {
+                                  const std::vector<SimObject>& objects, const DetectorOptions& o,
+                                  uint64_t key) {
   std::vector<Detection2D> out;
   const int W = mask.cols, H = mask.rows;
   for (const SimObject& obj : objects) {
@@ -101,22 +103,27 @@ std::vector<Detection2D> Detect2D(const cv::Mat& mask, const MaskStats& stats,
     d.cls = ToString(obj.cls);
     if (rng.Uniform() < o.class_confusion) d.cls = Confuse(d.cls);
     int r = o.mask_morph_px;
-    if (o.mask_morph_jitter_px > 0) r += rng.UniformInt(-o.mask_morph_jitter_px, o.mask_morph_jitter_px);
+    if (o.mask_morph_jitter_px > 0)
+      r += rng.UniformInt(-o.mask_morph_jitter_px, o.mask_morph_jitter_px);
     const int pad = std::abs(r) + 2;
-    const cv::Rect roi = (stats.box[id] + cv::Point(-pad, -pad) + cv::Size(2 * pad, 2 * pad)) & cv::Rect(0, 0, W, H);
+    const cv::Rect roi =
+        (stats.box[id] + cv::Point(-pad, -pad) + cv::Size(2 * pad, 2 * pad)) & cv::Rect(0, 0, W, H);
     cv::Mat m;
     cv::compare(mask(roi), cv::Scalar(id), m, cv::CMP_EQ);
     if (r != 0) {
       const int k = 2 * std::abs(r) + 1;
       const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k));
-      if (r > 0) cv::dilate(m, m, kernel);
-      else cv::erode(m, m, kernel);
+      if (r > 0)
+        cv::dilate(m, m, kernel);
+      else
+        cv::erode(m, m, kernel);
     }
     std::vector<cv::Point> nz;
     cv::findNonZero(m, nz);
     if (nz.empty()) continue;
     const cv::Rect bb = cv::boundingRect(nz) + roi.tl();
-    double x0 = bb.x - 0.5, y0 = bb.y - 0.5, x1 = bb.x + bb.width - 0.5, y1 = bb.y + bb.height - 0.5;
+    double x0 = bb.x - 0.5, y0 = bb.y - 0.5, x1 = bb.x + bb.width - 0.5,
+           y1 = bb.y + bb.height - 0.5;
     if (o.box_noise > 0.0) {
       const double sw = o.box_noise * bb.width, sh = o.box_noise * bb.height;
       x0 += rng.Normal(0, sw);
@@ -132,7 +139,8 @@ std::vector<Detection2D> Detect2D(const cv::Mat& mask, const MaskStats& stats,
     }
     d.box = cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
     const double area = static_cast<double>(nz.size());
-    d.score = std::clamp(0.55 + 0.42 * (1.0 - std::exp(-area / 1500.0)) + rng.Normal(0, o.score_noise), 0.05, 0.999);
+    d.score = std::clamp(
+        0.55 + 0.42 * (1.0 - std::exp(-area / 1500.0)) + rng.Normal(0, o.score_noise), 0.05, 0.999);
     m /= 255;
     d.mask = EncodeRle(m, roi, H, W);
     out.push_back(std::move(d));
@@ -147,10 +155,14 @@ std::vector<Detection2D> Detect2D(const cv::Mat& mask, const MaskStats& stats,
     const double bh = std::min(bw * kAspect[c], 0.6 * H);
     const int x = static_cast<int>(rng.Uniform(0.0, std::max(1.0, W - bw)));
     const int y = static_cast<int>(rng.Uniform(0.0, std::max(1.0, H - bh)));
-    const cv::Rect roi = cv::Rect(x, y, std::max(2, static_cast<int>(bw)), std::max(2, static_cast<int>(bh))) & cv::Rect(0, 0, W, H);
+    const cv::Rect roi =
+        cv::Rect(x, y, std::max(2, static_cast<int>(bw)), std::max(2, static_cast<int>(bh))) &
+        cv::Rect(0, 0, W, H);
     if (roi.width < 2 || roi.height < 2) continue;
     cv::Mat m(roi.size(), CV_8UC1, cv::Scalar(0));
-    cv::ellipse(m, cv::Point(roi.width / 2, roi.height / 2), cv::Size(std::max(1, roi.width / 2 - 1), std::max(1, roi.height / 2 - 1)), 0, 0, 360, cv::Scalar(1), cv::FILLED);
+    cv::ellipse(m, cv::Point(roi.width / 2, roi.height / 2),
+                cv::Size(std::max(1, roi.width / 2 - 1), std::max(1, roi.height / 2 - 1)), 0, 0,
+                360, cv::Scalar(1), cv::FILLED);
     Detection2D d;
     d.cls = kClasses[c];
     d.score = rng.Uniform(0.3, 0.7);
@@ -184,30 +196,36 @@ std::vector<Detection3D> Detect3D(const std::vector<uint16_t>& labels,
     d.dimensions = obj.dimensions();
     SE3 T = T_lidar_obj[k];
     if (o.size_noise > 0.0) {
-      for (int a = 0; a < 3; ++a) d.dimensions(a) *= std::max(0.2, 1.0 + rng.Normal(0, o.size_noise));
+      for (int a = 0; a < 3; ++a)
+        d.dimensions(a) *= std::max(0.2, 1.0 + rng.Normal(0, o.size_noise));
     }
     if (o.center_noise > 0.0 || o.yaw_noise_deg > 0.0) {
-      const Eigen::Vector3d dt(rng.Normal(0, o.center_noise), rng.Normal(0, o.center_noise), rng.Normal(0, 0.3 * o.center_noise));
+      const Eigen::Vector3d dt(rng.Normal(0, o.center_noise), rng.Normal(0, o.center_noise),
+                               rng.Normal(0, 0.3 * o.center_noise));
       const double dyaw = rng.Normal(0, o.yaw_noise_deg * std::numbers::pi / 180.0);
-      const geometry::Mat3 Rz = Eigen::AngleAxisd(dyaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      const geometry::Mat3 Rz =
+          Eigen::AngleAxisd(dyaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
       T = SE3(Rz * T.rotation(), T.translation() + dt);
     }
     d.T_lidar_obj = T;
-    d.score = std::clamp(0.5 + 0.45 * (1.0 - std::exp(-n / 150.0)) + rng.Normal(0, o.score_noise), 0.05, 0.999);
+    d.score = std::clamp(0.5 + 0.45 * (1.0 - std::exp(-n / 150.0)) + rng.Normal(0, o.score_noise),
+                         0.05, 0.999);
     out.push_back(std::move(d));
   }
   Rng rng = Rng::Stream(key, 0xf3);
   const int n_fp = Poisson(o.false_positives_3d, rng);
   for (int k = 0; k < n_fp; ++k) {
     const int c = rng.UniformInt(0, 3);
-    static const double kDims[4][3] = {{4.4, 1.8, 1.5}, {11.0, 2.5, 3.1}, {2.1, 0.8, 1.2}, {0.6, 0.5, 1.7}};
+    static const double kDims[4][3] = {
+        {4.4, 1.8, 1.5}, {11.0, 2.5, 3.1}, {2.1, 0.8, 1.2}, {0.6, 0.5, 1.7}};
     Detection3D d;
     d.cls = kClasses[c];
     d.dimensions = Eigen::Vector3d(kDims[c][0], kDims[c][1], kDims[c][2]) * rng.Uniform(0.8, 1.2);
     const double r = rng.Uniform(5.0, 35.0), phi = rng.Uniform(-std::numbers::pi, std::numbers::pi);
     const double yaw = rng.Uniform(-std::numbers::pi, std::numbers::pi);
-    d.T_lidar_obj = SE3(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
-                        Eigen::Vector3d(r * std::cos(phi), r * std::sin(phi), -1.9 + 0.5 * d.dimensions.z()));
+    d.T_lidar_obj =
+        SE3(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
+            Eigen::Vector3d(r * std::cos(phi), r * std::sin(phi), -1.9 + 0.5 * d.dimensions.z()));
     d.score = rng.Uniform(0.25, 0.6);
     d.num_points = rng.UniformInt(5, 60);
     out.push_back(std::move(d));
@@ -316,16 +334,20 @@ void WriteObjectsJson(const std::filesystem::path& path, const std::vector<SimOb
     e["moving"] = o.motion.moving;
     e["T_world_obj"] = Matrix16(o.T_world_obj);
     if (o.motion.moving) {
-      const auto ns = [&](double t) { return time_origin_ns + static_cast<int64_t>(std::llround(t * 1e9)); };
-      e["motion"] = {{"type", "straight, trapezoidal speed (15 % ramps)"},
-                     {"start", {o.motion.start.x(), o.motion.start.y(), o.motion.start.z()}},
-                     {"direction", {o.motion.direction.x(), o.motion.direction.y(), o.motion.direction.z()}},
-                     {"distance", o.motion.distance},
-                     {"t0_ns", ns(o.motion.t0)},
-                     {"t1_ns", ns(o.motion.t1)}};
+      const auto ns = [&](double t) {
+        return time_origin_ns + static_cast<int64_t>(std::llround(t * 1e9));
+      };
+      e["motion"] = {
+          {"type", "straight, trapezoidal speed (15 % ramps)"},
+          {"start", {o.motion.start.x(), o.motion.start.y(), o.motion.start.z()}},
+          {"direction", {o.motion.direction.x(), o.motion.direction.y(), o.motion.direction.z()}},
+          {"distance", o.motion.distance},
+          {"t0_ns", ns(o.motion.t0)},
+          {"t1_ns", ns(o.motion.t1)}};
       json traj = json::array();
       for (size_t i = 0; i < times_ns.size(); ++i) {
-        traj.push_back({{"t_ns", times_ns[i]}, {"T_world_obj", Matrix16(o.PoseAt(route_times[i]))}});
+        traj.push_back(
+            {{"t_ns", times_ns[i]}, {"T_world_obj", Matrix16(o.PoseAt(route_times[i]))}});
       }
       e["trajectory"] = std::move(traj);
     }

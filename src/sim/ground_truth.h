@@ -36,25 +36,27 @@ using io::RleToString;
 // ---- simulated detectors ----------------------------------------------------------------------
 
 struct DetectorOptions {
-  double miss_rate = 0.0;          ///< probability that a visible object is not detected
-  double false_positives = 0.0;    ///< mean false detections per image
-  double false_positives_3d = 0.0; ///< mean false 3D detections per scan
-  int mask_morph_px = 0;           ///< mask dilation (> 0) or erosion (< 0), pixels
-  int mask_morph_jitter_px = 0;    ///< plus a random extra dilation/erosion in [-j, j] per detection
-  double box_noise = 0.0;          ///< σ of the 2D box edges, as a fraction of the box size
-  double class_confusion = 0.0;    ///< probability of a confusable class (car↔bus, motorcycle↔pedestrian)
-  double score_noise = 0.03;       ///< σ of the score noise
-  int min_mask_pixels = 80;        ///< objects with fewer visible pixels are not detected (2D)
-  int min_points_3d = 10;          ///< objects with fewer LiDAR points are not detected (3D)
-  double center_noise = 0.0;       ///< σ of the 3D box centre, m
-  double size_noise = 0.0;         ///< σ of the 3D box size, fraction
-  double yaw_noise_deg = 0.0;      ///< σ of the 3D box yaw, degrees
+  double miss_rate = 0.0;           ///< probability that a visible object is not detected
+  double false_positives = 0.0;     ///< mean false detections per image
+  double false_positives_3d = 0.0;  ///< mean false 3D detections per scan
+  int mask_morph_px = 0;            ///< mask dilation (> 0) or erosion (< 0), pixels
+  int mask_morph_jitter_px = 0;  ///< plus a random extra dilation/erosion in [-j, j] per detection
+  double box_noise = 0.0;        ///< σ of the 2D box edges, as a fraction of the box size
+  double class_confusion =
+      0.0;  ///< probability of a confusable class (car↔bus, motorcycle↔pedestrian)
+  double score_noise = 0.03;   ///< σ of the score noise
+  int min_mask_pixels = 80;    ///< objects with fewer visible pixels are not detected (2D)
+  int min_points_3d = 10;      ///< objects with fewer LiDAR points are not detected (3D)
+  double center_noise = 0.0;   ///< σ of the 3D box centre, m
+  double size_noise = 0.0;     ///< σ of the 3D box size, fraction
+  double yaw_noise_deg = 0.0;  ///< σ of the 3D box yaw, degrees
 };
 
 struct Detection2D {
   std::string cls;
   double score = 0.0;
-  cv::Rect2d box;  ///< pixel edges: x, y = top-left corner, width, height (pixel centres at integers)
+  cv::Rect2d
+      box;  ///< pixel edges: x, y = top-left corner, width, height (pixel centres at integers)
   Rle mask;
   int object_id = 0;  ///< ground-truth object, 0 for a false positive (for evaluation only)
 };
@@ -98,11 +100,11 @@ void WriteLabels(const std::filesystem::path& path, const std::vector<uint16_t>&
 
 /// What the run measured about each object (objects.json "stats").
 struct ObjectStats {
-  int frames_visible = 0;        ///< frames with at least min_mask_pixels visible pixels
-  int64_t max_pixels = 0;        ///< most visible pixels in one frame
-  int scans_with_points = 0;     ///< scans with at least one point on the object
-  int max_points = 0;            ///< most points in one scan
-  double min_distance = 1e18;    ///< closest horizontal distance to the driven path, m
+  int frames_visible = 0;      ///< frames with at least min_mask_pixels visible pixels
+  int64_t max_pixels = 0;      ///< most visible pixels in one frame
+  int scans_with_points = 0;   ///< scans with at least one point on the object
+  int max_points = 0;          ///< most points in one scan
+  double min_distance = 1e18;  ///< closest horizontal distance to the driven path, m
 };
 
 /// groundtruth/objects.json. times_ns / route_times: where moving objects' poses are sampled.

@@ -96,10 +96,11 @@ LidarSimulator::LidarSimulator(const LidarSimOptions& options, const World& worl
   for (int c = 0; c < columns_; ++c) {
     const double phi = kPi - 2.0 * kPi * (c + 0.5) / columns_;
     for (int b = 0; b < B; ++b) {
-      const double el = (B == 1 ? 0.5 * (options_.vertical_min_deg + options_.vertical_max_deg)
-                                : options_.vertical_min_deg +
-                                      (options_.vertical_max_deg - options_.vertical_min_deg) * b / (B - 1)) *
-                        kPi / 180.0;
+      const double el =
+          (B == 1 ? 0.5 * (options_.vertical_min_deg + options_.vertical_max_deg)
+                  : options_.vertical_min_deg +
+                        (options_.vertical_max_deg - options_.vertical_min_deg) * b / (B - 1)) *
+          kPi / 180.0;
       directions_[static_cast<size_t>(c) * B + b] =
           Vector3d(std::cos(el) * std::cos(phi), std::cos(el) * std::sin(phi), std::sin(el));
     }
@@ -175,10 +176,12 @@ lidar::LidarScan LidarSimulator::Sweep(double t_ref, uint64_t scan_key, int thre
               const SimObject& o = objects_[hit.object];
               poses[hit.object] = o.PoseAt(t);
               const SE3& T_obj = poses[hit.object];
-              const Vector3d o_obj = T_obj.rotation().transpose() * (org.cast<double>() - T_obj.translation());
+              const Vector3d o_obj =
+                  T_obj.rotation().transpose() * (org.cast<double>() - T_obj.translation());
               const Vector3d d_obj = T_obj.rotation().transpose() * dir.cast<double>();
               const auto refined = RefineOnSdf(*o.shape, o_obj, d_obj, range);
-              if (!refined) continue;  // the ray misses the true surface near the mesh: no return here
+              if (!refined)
+                continue;  // the ray misses the true surface near the mesh: no return here
               range = *refined;
             }
             const uint64_t h = Hash(key, static_cast<uint64_t>(c), static_cast<uint64_t>(b));

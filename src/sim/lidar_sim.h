@@ -26,17 +26,17 @@
 namespace dspslam::sim {
 
 struct LidarSimOptions {
-  bool enabled = true;             ///< write LiDAR scans
-  int beams = 32;                  ///< lasers
-  double vertical_min_deg = -25.0; ///< lowest beam elevation
-  double vertical_max_deg = 15.0;  ///< highest beam elevation
-  double azimuth_step_deg = 0.2;   ///< angle between firings
-  double rate_hz = 10.0;           ///< sweeps per second
-  double range_noise = 0.02;       ///< σ of the range noise, m (0: off)
-  double dropout = 0.02;           ///< probability that a return is lost (0: none)
-  double min_range = 1.0;          ///< m
-  double max_range = 120.0;        ///< m
-  double start_delay_s = 0.043;    ///< first scan reference time after the first camera frame, s
+  bool enabled = true;              ///< write LiDAR scans
+  int beams = 32;                   ///< lasers
+  double vertical_min_deg = -25.0;  ///< lowest beam elevation
+  double vertical_max_deg = 15.0;   ///< highest beam elevation
+  double azimuth_step_deg = 0.2;    ///< angle between firings
+  double rate_hz = 10.0;            ///< sweeps per second
+  double range_noise = 0.02;        ///< σ of the range noise, m (0: off)
+  double dropout = 0.02;            ///< probability that a return is lost (0: none)
+  double min_range = 1.0;           ///< m
+  double max_range = 120.0;         ///< m
+  double start_delay_s = 0.043;     ///< first scan reference time after the first camera frame, s
 };
 
 class LidarSimulator {

@@ -43,9 +43,9 @@ double Param(const shape::ShapeFamily& f, const shape::ShapeParams& p, const cha
 }
 
 Rgb CarPaint(Rng& rng) {
-  static const Rgb kColors[] = {{0.92f, 0.92f, 0.9f},  {0.06f, 0.06f, 0.07f}, {0.35f, 0.36f, 0.38f},
-                                {0.68f, 0.69f, 0.7f},  {0.12f, 0.2f, 0.5f},   {0.65f, 0.08f, 0.07f},
-                                {0.1f, 0.3f, 0.15f},   {0.55f, 0.45f, 0.32f}, {0.85f, 0.6f, 0.1f},
+  static const Rgb kColors[] = {{0.92f, 0.92f, 0.9f}, {0.06f, 0.06f, 0.07f}, {0.35f, 0.36f, 0.38f},
+                                {0.68f, 0.69f, 0.7f}, {0.12f, 0.2f, 0.5f},   {0.65f, 0.08f, 0.07f},
+                                {0.1f, 0.3f, 0.15f},  {0.55f, 0.45f, 0.32f}, {0.85f, 0.6f, 0.1f},
                                 {0.2f, 0.45f, 0.7f}};
   static const double kWeights[] = {0.2, 0.16, 0.14, 0.14, 0.09, 0.09, 0.04, 0.05, 0.03, 0.06};
   double r = rng.Uniform();
@@ -65,12 +65,18 @@ Rgb Vivid(Rng& rng, float sat_lo, float sat_hi, float v_lo, float v_hi) {
   const float i = std::floor(h * 6.f), f = h * 6.f - i;
   const float p = v * (1 - s), q = v * (1 - f * s), t = v * (1 - (1 - f) * s);
   switch (static_cast<int>(i) % 6) {
-    case 0: return {v, t, p};
-    case 1: return {q, v, p};
-    case 2: return {p, v, t};
-    case 3: return {p, q, v};
-    case 4: return {t, p, v};
-    default: return {v, p, q};
+    case 0:
+      return {v, t, p};
+    case 1:
+      return {q, v, p};
+    case 2:
+      return {p, v, t};
+    case 3:
+      return {p, q, v};
+    case 4:
+      return {t, p, v};
+    default:
+      return {v, p, q};
   }
 }
 
@@ -91,24 +97,32 @@ ObjectAppearance MakeAppearance(ObjectClass cls, const shape::ShapeFamily& famil
       a.belt_z = static_cast<float>(H - hcab * H - o.z());
       a.wheel_radius = static_cast<float>(Param(family, p, "wheel_radius", 0.31));
       const double lp = Param(family, p, "length", L);
-      a.axle_front_x = static_cast<float>(0.5 * lp - Param(family, p, "front_overhang_fraction", 0.19) * lp - o.x());
-      a.axle_rear_x = static_cast<float>(-0.5 * lp + Param(family, p, "rear_overhang_fraction", 0.22) * lp - o.x());
+      a.axle_front_x = static_cast<float>(
+          0.5 * lp - Param(family, p, "front_overhang_fraction", 0.19) * lp - o.x());
+      a.axle_rear_x = static_cast<float>(
+          -0.5 * lp + Param(family, p, "rear_overhang_fraction", 0.22) * lp - o.x());
       a.wheel_z = static_cast<float>(a.wheel_radius - o.z());
       a.clearance_z = static_cast<float>(Param(family, p, "ground_clearance", 0.16) - o.z());
       break;
     }
     case ObjectClass::kBus: {
-      static const Rgb kBus[] = {{0.85f, 0.1f, 0.08f}, {0.95f, 0.85f, 0.2f}, {0.1f, 0.35f, 0.7f},
-                                 {0.9f, 0.9f, 0.88f},  {0.1f, 0.5f, 0.25f}};
+      static const Rgb kBus[] = {{0.85f, 0.1f, 0.08f},
+                                 {0.95f, 0.85f, 0.2f},
+                                 {0.1f, 0.35f, 0.7f},
+                                 {0.9f, 0.9f, 0.88f},
+                                 {0.1f, 0.5f, 0.25f}};
       a.paint = kBus[rng.UniformInt(0, 4)];
       a.paint2 = Vivid(rng, 0.5f, 0.9f, 0.4f, 0.9f);
       const double wb = Param(family, p, "window_bottom_fraction", 0.45) * H;
       a.window_z0 = static_cast<float>(wb - o.z());
-      a.window_z1 = static_cast<float>(wb + Param(family, p, "window_band_fraction", 0.32) * H - o.z());
+      a.window_z1 =
+          static_cast<float>(wb + Param(family, p, "window_band_fraction", 0.32) * H - o.z());
       a.wheel_radius = static_cast<float>(Param(family, p, "wheel_radius", 0.5));
       const double lp = Param(family, p, "length", L);
-      a.axle_front_x = static_cast<float>(0.5 * lp - Param(family, p, "front_overhang_fraction", 0.21) * lp - o.x());
-      a.axle_rear_x = static_cast<float>(-0.5 * lp + Param(family, p, "rear_overhang_fraction", 0.26) * lp - o.x());
+      a.axle_front_x = static_cast<float>(
+          0.5 * lp - Param(family, p, "front_overhang_fraction", 0.21) * lp - o.x());
+      a.axle_rear_x = static_cast<float>(
+          -0.5 * lp + Param(family, p, "rear_overhang_fraction", 0.26) * lp - o.x());
       a.wheel_z = static_cast<float>(a.wheel_radius - o.z());
       a.clearance_z = static_cast<float>(Param(family, p, "ground_clearance", 0.32) - o.z());
       break;
@@ -126,14 +140,17 @@ ObjectAppearance MakeAppearance(ObjectClass cls, const shape::ShapeFamily& famil
     case ObjectClass::kPedestrian: {
       a.paint = rng.Bernoulli(0.5) ? Vivid(rng, 0.3f, 0.8f, 0.25f, 0.85f)
                                    : Rgb::Constant(static_cast<float>(rng.Uniform(0.08, 0.8)));
-      static const Rgb kTrousers[] = {{0.12f, 0.18f, 0.35f}, {0.08f, 0.08f, 0.09f}, {0.45f, 0.4f, 0.3f},
-                                      {0.35f, 0.35f, 0.37f}, {0.25f, 0.15f, 0.1f}};
+      static const Rgb kTrousers[] = {{0.12f, 0.18f, 0.35f},
+                                      {0.08f, 0.08f, 0.09f},
+                                      {0.45f, 0.4f, 0.3f},
+                                      {0.35f, 0.35f, 0.37f},
+                                      {0.25f, 0.15f, 0.1f}};
       a.paint2 = kTrousers[rng.UniformInt(0, 4)];
-      static const Rgb kSkin[] = {{0.93f, 0.76f, 0.65f}, {0.8f, 0.6f, 0.46f}, {0.6f, 0.42f, 0.3f},
-                                  {0.42f, 0.28f, 0.2f}};
+      static const Rgb kSkin[] = {
+          {0.93f, 0.76f, 0.65f}, {0.8f, 0.6f, 0.46f}, {0.6f, 0.42f, 0.3f}, {0.42f, 0.28f, 0.2f}};
       a.skin = kSkin[rng.UniformInt(0, 3)];
-      static const Rgb kHair[] = {{0.08f, 0.06f, 0.05f}, {0.3f, 0.2f, 0.1f}, {0.7f, 0.6f, 0.35f},
-                                  {0.55f, 0.55f, 0.55f}};
+      static const Rgb kHair[] = {
+          {0.08f, 0.06f, 0.05f}, {0.3f, 0.2f, 0.1f}, {0.7f, 0.6f, 0.35f}, {0.55f, 0.55f, 0.55f}};
       a.hair = kHair[rng.UniformInt(0, 3)];
       break;
     }
@@ -192,8 +209,9 @@ class Placer {
   }
 
   /// Places c at xy / yaw on the ground (z = ground height) when the spot is free.
-  bool Place(const Candidate& c, const Vector2d& xy, double yaw, double ground, const char* placement,
-             double margin = 0.15, const ObjectMotion* motion = nullptr, const Footprint* swept = nullptr) {
+  bool Place(const Candidate& c, const Vector2d& xy, double yaw, double ground,
+             const char* placement, double margin = 0.15, const ObjectMotion* motion = nullptr,
+             const Footprint* swept = nullptr) {
     if (full()) return false;
     const Footprint f = swept ? *swept : FootprintOf(c, xy, yaw, margin);
     if (!Free(f, c.dims.z())) return false;
@@ -260,7 +278,8 @@ struct Side {
   double centre = 0.0;  ///< street centreline coordinate (y for axis 0, x for axis 1)
   int side = 1;         ///< +1: towards increasing y (axis 0) / x (axis 1)
   Vector2d At(double along, double lateral) const {
-    return axis == 0 ? Vector2d(along, centre + side * lateral) : Vector2d(centre + side * lateral, along);
+    return axis == 0 ? Vector2d(along, centre + side * lateral)
+                     : Vector2d(centre + side * lateral, along);
   }
   /// Yaw of the traffic direction on this side (right-hand traffic).
   double TrafficYaw() const {
@@ -284,9 +303,12 @@ double ObjectMotion::DistanceAt(double t) const {
   const double f = kRamp;
   const double norm = 1.0 - f;  // area under the unit-peak trapezoid
   double s;
-  if (x < f) s = 0.5 * x * x / f;
-  else if (x <= 1.0 - f) s = 0.5 * f + (x - f);
-  else s = norm - 0.5 * (1.0 - x) * (1.0 - x) / f;
+  if (x < f)
+    s = 0.5 * x * x / f;
+  else if (x <= 1.0 - f)
+    s = 0.5 * f + (x - f);
+  else
+    s = norm - 0.5 * (1.0 - x) * (1.0 - x) / f;
   return distance * s / norm;
 }
 
@@ -304,7 +326,8 @@ SE3 SimObject::PoseAt(double t) const {
 }
 
 Eigen::Vector3d SimObject::VelocityAt(double t) const {
-  return motion.moving ? Eigen::Vector3d(motion.direction * motion.SpeedAt(t)) : Eigen::Vector3d::Zero();
+  return motion.moving ? Eigen::Vector3d(motion.direction * motion.SpeedAt(t))
+                       : Eigen::Vector3d::Zero();
 }
 
 std::vector<SimObject> PlaceObjects(const World& world, const Route& route, double duration,
@@ -323,7 +346,8 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
   };
   std::vector<Range> kerbs;
   for (const RouteLeg& leg : legs) {
-    const double centre = leg.axis == 0 ? world.street_y()[leg.street] : world.street_x()[leg.street];
+    const double centre =
+        leg.axis == 0 ? world.street_y()[leg.street] : world.street_x()[leg.street];
     const double lo = std::max(leg.along_min, leg.segment_min + city.no_parking_zone);
     const double hi = std::min(leg.along_max, leg.segment_max - city.no_parking_zone);
     if (hi - lo < 2.0) continue;
@@ -332,7 +356,8 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
 
   // 1. Moving objects first (they claim their whole path).
   for (const RouteLeg& leg : legs) {
-    const double centre = leg.axis == 0 ? world.street_y()[leg.street] : world.street_x()[leg.street];
+    const double centre =
+        leg.axis == 0 ? world.street_y()[leg.street] : world.street_x()[leg.street];
     const double lo = leg.segment_min + city.no_parking_zone - 2.0;
     const double hi = leg.segment_max - city.no_parking_zone + 2.0;
     if (hi - lo < 10.0) continue;
@@ -382,7 +407,8 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
       const double lateral = rhw + 2.5;
       const Vector2d start = side.At(a_start, lateral);
       const Vector2d mid = start + dir * 0.5 * walk;
-      const Footprint swept{mid, Vector2d(0.5 * walk + 0.5 * c.dims.x() + 0.2, 0.5 * c.dims.y() + 0.2), yaw};
+      const Footprint swept{
+          mid, Vector2d(0.5 * walk + 0.5 * c.dims.x() + 0.2, 0.5 * c.dims.y() + 0.2), yaw};
       if (placer.Place(c, start, yaw, kh, "walking", 0.15, &m, &swept)) {
         // Keep the parking strip and the sidewalk between the road and the walker free where the
         // walker is when the ego vehicle passes closest (line of sight from the road).
@@ -398,27 +424,34 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
         const double a_pass = a_start + along_sign * m.DistanceAt(best_t);
         const double lat_lo = city.lane_offset + city.lane_half_width;
         const double lat_hi = lateral - 0.45;
-        placer.Reserve({side.At(a_pass, 0.5 * (lat_lo + lat_hi)), Vector2d(3.0, 0.5 * (lat_hi - lat_lo)), side.AlongYaw()});
+        placer.Reserve({side.At(a_pass, 0.5 * (lat_lo + lat_hi)),
+                        Vector2d(3.0, 0.5 * (lat_hi - lat_lo)), side.AlongYaw()});
       }
     }
   }
 
   // Every class at least once, before the streets fill up (short routes, sparse settings).
   if (options.all_classes && !kerbs.empty()) {
-    for (ObjectClass cls : {ObjectClass::kBus, ObjectClass::kMotorcycle, ObjectClass::kPedestrian, ObjectClass::kCar}) {
+    for (ObjectClass cls : {ObjectClass::kBus, ObjectClass::kMotorcycle, ObjectClass::kPedestrian,
+                            ObjectClass::kCar}) {
       for (int attempt = 0; attempt < 300 && !placer.HasClass(cls) && !placer.full(); ++attempt) {
         const Range& r = kerbs[rng.UniformInt(0, static_cast<int>(kerbs.size()) - 1)];
         auto c = placer.Draw(cls);
         const double u = rng.Uniform(r.a0 - 4.0, r.a1 + 4.0);
         if (cls == ObjectClass::kPedestrian) {
           const double lat_lo0 = city.lane_offset + city.lane_half_width;
-          if (!placer.NoObjectIn({r.side.At(u, 0.5 * (lat_lo0 + rhw)), Vector2d(0.9, 0.5 * (rhw - lat_lo0)), r.side.AlongYaw()})) continue;
-          if (placer.Place(c, r.side.At(u, rhw + rng.Uniform(1.0, 1.6)), r.side.ToRoadYaw() + rng.Uniform(-0.5, 0.5), kh, "sidewalk", 0.08)) {
+          if (!placer.NoObjectIn({r.side.At(u, 0.5 * (lat_lo0 + rhw)),
+                                  Vector2d(0.9, 0.5 * (rhw - lat_lo0)), r.side.AlongYaw()}))
+            continue;
+          if (placer.Place(c, r.side.At(u, rhw + rng.Uniform(1.0, 1.6)),
+                           r.side.ToRoadYaw() + rng.Uniform(-0.5, 0.5), kh, "sidewalk", 0.08)) {
             const double lat_lo = city.lane_offset + city.lane_half_width;
-            placer.Reserve({r.side.At(u, 0.5 * (lat_lo + rhw)), Vector2d(0.8, 0.5 * (rhw - lat_lo)), r.side.AlongYaw()});
+            placer.Reserve({r.side.At(u, 0.5 * (lat_lo + rhw)), Vector2d(0.8, 0.5 * (rhw - lat_lo)),
+                            r.side.AlongYaw()});
           }
         } else {
-          const double yaw = r.side.TrafficYaw() + (cls == ObjectClass::kMotorcycle ? rng.Uniform(-0.2, 0.2) : 0.0);
+          const double yaw = r.side.TrafficYaw() +
+                             (cls == ObjectClass::kMotorcycle ? rng.Uniform(-0.2, 0.2) : 0.0);
           const double lateral = rhw - 0.2 - 0.5 * c.dims.y();
           if (u - 0.5 * c.dims.x() < r.a0 - 6.0 || u + 0.5 * c.dims.x() > r.a1 + 6.0) continue;
           placer.Place(c, r.side.At(u, lateral), yaw, 0.0, "parked");
@@ -445,12 +478,12 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
         // The road in front of the group must be free of vehicles already there.
         const double half_along = 0.5 * (n - 1) * spacing + 0.9;
         const double lat_lo = city.lane_offset + city.lane_half_width;
-        const Footprint corridor{r.side.At(u, 0.5 * (lat_lo + rhw)), Vector2d(half_along, 0.5 * (rhw - lat_lo)),
-                                 r.side.AlongYaw()};
+        const Footprint corridor{r.side.At(u, 0.5 * (lat_lo + rhw)),
+                                 Vector2d(half_along, 0.5 * (rhw - lat_lo)), r.side.AlongYaw()};
         // Nor may street furniture stand between the kerb and the group.
         const double lat_in = lateral_c - 0.35;
-        const Footprint walk{r.side.At(u, 0.5 * (rhw + lat_in)), Vector2d(half_along - 0.3, 0.5 * (lat_in - rhw)),
-                             r.side.AlongYaw()};
+        const Footprint walk{r.side.At(u, 0.5 * (rhw + lat_in)),
+                             Vector2d(half_along - 0.3, 0.5 * (lat_in - rhw)), r.side.AlongYaw()};
         if (!placer.NoObjectIn(corridor) || !placer.NoObstacleIn(walk)) {
           u += rng.Uniform(1.0, 3.0);
           continue;
@@ -464,7 +497,8 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
           const Vector2d xy = r.side.At(u + da + jitter_a, lateral_c + rng.Uniform(-0.15, 0.15));
           double yaw;
           if (!group) {
-            yaw = face_mode < 0.4 ? face_road : (face_mode < 0.7 ? r.side.AlongYaw() : r.side.AlongYaw() + kPi);
+            yaw = face_mode < 0.4 ? face_road
+                                  : (face_mode < 0.7 ? r.side.AlongYaw() : r.side.AlongYaw() + kPi);
           } else if (face_mode < 0.5) {
             // Chatting: half turned towards the middle of the row.
             const Vector2d centre = r.side.At(u, lateral_c - 1.2);
@@ -487,7 +521,8 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
         const Vector2d centre = r.side.At(0.5 * (lo + hi), 0.5 * (lat_lo + lat_hi));
         placer.Reserve({centre, Vector2d(half_along, 0.5 * (lat_hi - lat_lo)), r.side.AlongYaw()});
       }
-      u += (placed > 0 ? static_cast<double>(n) : 1.0) / options.pedestrian_density * rng.Uniform(0.5, 1.5);
+      u += (placed > 0 ? static_cast<double>(n) : 1.0) / options.pedestrian_density *
+           rng.Uniform(0.5, 1.5);
     }
   }
 
@@ -550,7 +585,8 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
         const double cl = car.dims.x();
         if (u + cl <= r.a1) {
           const double lat = rhw - 0.2 - 0.5 * car.dims.y();
-          if (placer.Place(car, r.side.At(u + 0.5 * cl, lat), yaw0 + rng.Uniform(-0.03, 0.03), 0.0, "parked"))
+          if (placer.Place(car, r.side.At(u + 0.5 * cl, lat), yaw0 + rng.Uniform(-0.03, 0.03), 0.0,
+                           "parked"))
             u += cl + rng.Uniform(0.6, 1.4);
         }
       }
@@ -576,7 +612,8 @@ void BuildObjectMeshes(std::vector<SimObject>* objects, const ObjectOptions& opt
       o.shading.resize(o.mesh.triangles.size());
       for (size_t t = 0; t < o.mesh.triangles.size(); ++t) {
         const Eigen::Vector3i& tri = o.mesh.triangles[t];
-        o.shading[t] = {o.mesh.normals[tri.x()], o.mesh.normals[tri.y()], o.mesh.normals[tri.z()], 0u};
+        o.shading[t] = {o.mesh.normals[tri.x()], o.mesh.normals[tri.y()], o.mesh.normals[tri.z()],
+                        0u};
       }
     }
   };

@@ -25,28 +25,28 @@
 namespace dspslam::sim {
 
 struct ObjectOptions {
-  double parking_density = 0.7;        ///< chance that a kerb slot holds a vehicle (0–1)
-  double bus_share = 0.1;              ///< share of parked vehicles that are buses (each with a car next to it)
-  double motorcycle_share = 0.15;      ///< share of parked slots holding a group of 2–4 motorcycles
-  double pedestrian_density = 0.06;    ///< standing pedestrians per metre of sidewalk (each side)
-  double group_share = 0.6;            ///< share of standing pedestrians in groups of 2–5
-  int moving_cars = 1;                 ///< cars driving in the opposite lane, per leg of the route
-  int moving_pedestrians = 1;          ///< pedestrians walking along the sidewalks, per leg
-  int max_objects = 400;               ///< upper limit on the number of objects
-  bool all_classes = true;             ///< make sure every class appears at least once
-  double mesh_cell = 0.045;            ///< marching-cubes cell size of the object meshes, m
-  int mesh_resolution_min = 40;        ///< cells along the longest box axis, at least
-  int mesh_resolution_max = 160;       ///< and at most
+  double parking_density = 0.7;  ///< chance that a kerb slot holds a vehicle (0–1)
+  double bus_share = 0.1;  ///< share of parked vehicles that are buses (each with a car next to it)
+  double motorcycle_share = 0.15;    ///< share of parked slots holding a group of 2–4 motorcycles
+  double pedestrian_density = 0.06;  ///< standing pedestrians per metre of sidewalk (each side)
+  double group_share = 0.6;          ///< share of standing pedestrians in groups of 2–5
+  int moving_cars = 1;               ///< cars driving in the opposite lane, per leg of the route
+  int moving_pedestrians = 1;        ///< pedestrians walking along the sidewalks, per leg
+  int max_objects = 400;             ///< upper limit on the number of objects
+  bool all_classes = true;           ///< make sure every class appears at least once
+  double mesh_cell = 0.045;          ///< marching-cubes cell size of the object meshes, m
+  int mesh_resolution_min = 40;      ///< cells along the longest box axis, at least
+  int mesh_resolution_max = 160;     ///< and at most
 };
 
 /// Straight-line motion with a smooth start and stop (trapezoidal speed profile, 15 % of the
 /// time accelerating and 15 % braking); at rest before t0 and after t1.
 struct ObjectMotion {
   bool moving = false;
-  Eigen::Vector3d start = Eigen::Vector3d::Zero();      ///< position at t <= t0 (world)
-  Eigen::Vector3d direction = Eigen::Vector3d::UnitX(); ///< unit
-  double distance = 0.0;  ///< metres travelled from t0 to t1
-  double t0 = 0.0, t1 = 1.0;  ///< seconds (route time)
+  Eigen::Vector3d start = Eigen::Vector3d::Zero();       ///< position at t <= t0 (world)
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitX();  ///< unit
+  double distance = 0.0;                                 ///< metres travelled from t0 to t1
+  double t0 = 0.0, t1 = 1.0;                             ///< seconds (route time)
 
   /// Distance travelled at t.
   double DistanceAt(double t) const;
@@ -54,15 +54,15 @@ struct ObjectMotion {
 };
 
 struct SimObject {
-  int id = 0;                   ///< instance id in masks and files, 1..N (0 = no object)
+  int id = 0;  ///< instance id in masks and files, 1..N (0 = no object)
   ObjectClass cls = ObjectClass::kCar;
-  std::string placement;        ///< "parked", "sidewalk", "group", "driving", "walking"
-  shape::ShapeParams params;    ///< family parameters
+  std::string placement;      ///< "parked", "sidewalk", "group", "driving", "walking"
+  shape::ShapeParams params;  ///< family parameters
   std::shared_ptr<const shape::ParametricShape> shape;
   ObjectAppearance appearance;
-  geometry::SE3 T_world_obj;    ///< pose at rest (static objects: always; moving: at t <= t0)
+  geometry::SE3 T_world_obj;  ///< pose at rest (static objects: always; moving: at t <= t0)
   ObjectMotion motion;
-  shape::Mesh mesh;             ///< object-frame mesh (rendering and ground truth)
+  shape::Mesh mesh;                      ///< object-frame mesh (rendering and ground truth)
   std::vector<TriangleShading> shading;  ///< per mesh triangle: corner normals (object frame)
 
   Eigen::Vector3d dimensions() const { return shape->BoxDimensions(); }

@@ -34,9 +34,11 @@ std::vector<std::string> PresetNames() { return {"tiny", "demo", "fisheye", "loo
 
 std::string PresetDescription(std::string_view name) {
   if (name == "tiny") return "416x128 pinhole + 32-beam LiDAR, 2 s, every class (unit tests)";
-  if (name == "demo") return "1242x375 pinhole (KITTI-like) + LiDAR, 20 s through two turns, all classes";
+  if (name == "demo")
+    return "1242x375 pinhole (KITTI-like) + LiDAR, 20 s through two turns, all classes";
   if (name == "fisheye") return "1024x768 Kannala-Brandt fisheye (190 deg) + LiDAR, 15 s";
-  if (name == "loop") return "1242x375 grey pinhole at 10 Hz + LiDAR, around a block and past the start";
+  if (name == "loop")
+    return "1242x375 grey pinhole at 10 Hz + LiDAR, around a block and past the start";
   if (name == "stress") return "1242x375 pinhole + LiDAR, 24 s of crowded streets (>= 60 objects)";
   return "";
 }
@@ -114,7 +116,8 @@ SimOptions MakePreset(std::string_view name, uint64_t seed) {
   }
   std::string known;
   for (const std::string& n : PresetNames()) known += (known.empty() ? "" : ", ") + n;
-  core::ThrowInputError("sim preset '" + std::string(name) + "'", "unknown; expected one of " + known);
+  core::ThrowInputError("sim preset '" + std::string(name) + "'",
+                        "unknown; expected one of " + known);
 }
 
 }  // namespace dspslam::sim

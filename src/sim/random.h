@@ -21,7 +21,9 @@ constexpr uint64_t Mix64(uint64_t x) {
 
 /// Hash of several 64-bit words (order matters).
 constexpr uint64_t Hash(uint64_t a) { return Mix64(a); }
-constexpr uint64_t Hash(uint64_t a, uint64_t b) { return Mix64(Mix64(a) ^ (b * 0xd6e8feb86659fd93ULL)); }
+constexpr uint64_t Hash(uint64_t a, uint64_t b) {
+  return Mix64(Mix64(a) ^ (b * 0xd6e8feb86659fd93ULL));
+}
 constexpr uint64_t Hash(uint64_t a, uint64_t b, uint64_t c) { return Hash(Hash(a, b), c); }
 constexpr uint64_t Hash(uint64_t a, uint64_t b, uint64_t c, uint64_t d) {
   return Hash(Hash(a, b, c), d);

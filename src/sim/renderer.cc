@@ -59,7 +59,11 @@ SurfacePoint EvaluateHit(const World& world, const std::vector<SimObject>& objec
 
 Renderer::Renderer(std::shared_ptr<const camera::CameraModel> camera, const RenderOptions& options,
                    const World& world, const std::vector<SimObject>& objects, const RayScene& scene)
-    : camera_(std::move(camera)), options_(options), world_(world), objects_(objects), scene_(scene) {
+    : camera_(std::move(camera)),
+      options_(options),
+      world_(world),
+      objects_(objects),
+      scene_(scene) {
   CheckRenderOptions(options_);
   const int w = camera_->width(), h = camera_->height();
   bearings_.assign(static_cast<size_t>(w) * h, Vector3f::Zero());
@@ -67,7 +71,9 @@ Renderer::Renderer(std::shared_ptr<const camera::CameraModel> camera, const Rend
   edge_fade_.assign(static_cast<size_t>(w) * h, 1.f);
   double max_angle = camera_->max_angle_rad();
   const bool lens_circle = options_.field_of_view_deg > 0;
-  if (lens_circle) max_angle = std::min(max_angle, 0.5 * options_.field_of_view_deg * 3.14159265358979323846 / 180.0);
+  if (lens_circle)
+    max_angle =
+        std::min(max_angle, 0.5 * options_.field_of_view_deg * 3.14159265358979323846 / 180.0);
   const double fade = 2.0 * 3.14159265358979323846 / 180.0;
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
@@ -102,19 +108,23 @@ RenderedFrame Renderer::Render(const geometry::SE3& T_world_cam,
   return out;
 }
 
-void Renderer::Render(const geometry::SE3& T_world_cam, const std::vector<geometry::SE3>& T_world_obj,
-                      uint64_t noise_key, int threads, bool want_depth, RenderedFrame* frame) const {
+void Renderer::Render(const geometry::SE3& T_world_cam,
+                      const std::vector<geometry::SE3>& T_world_obj, uint64_t noise_key,
+                      int threads, bool want_depth, RenderedFrame* frame) const {
   const int w = camera_->width(), h = camera_->height();
   RenderedFrame& out = *frame;
   out.image.create(h, w, options_.color ? CV_8UC3 : CV_8UC1);
   out.mask.create(h, w, CV_16UC1);
-  if (want_depth) out.depth.create(h, w, CV_32FC1);
-  else out.depth.release();
+  if (want_depth)
+    out.depth.create(h, w, CV_32FC1);
+  else
+    out.depth.release();
   const int strips = (h + kTile - 1) / kTile;
   std::atomic<int> next{0};
   auto work = [&] {
     for (int s = next++; s < strips; s = next++) {
-      RenderRows(s * kTile, std::min(h, (s + 1) * kTile), T_world_cam, T_world_obj, noise_key, &out);
+      RenderRows(s * kTile, std::min(h, (s + 1) * kTile), T_world_cam, T_world_obj, noise_key,
+                 &out);
     }
   };
   const int n = std::max(1, threads);
@@ -138,7 +148,8 @@ void Renderer::RenderRows(int y0, int y1, const geometry::SE3& T_world_cam,
   const Rgb sun_color = Rgb(1.f, 0.96f, 0.88f) * static_cast<float>(options_.sun);
   const Rgb sky_color = Rgb(0.88f, 0.93f, 1.f) * static_cast<float>(options_.ambient);
   const Rgb fog_color = world_.Sky(Vector3f(1.f, 0.f, 0.02f).normalized());
-  const float fog_k = options_.fog_distance > 0 ? static_cast<float>(1.0 / options_.fog_distance) : 0.f;
+  const float fog_k =
+      options_.fog_distance > 0 ? static_cast<float>(1.0 / options_.fog_distance) : 0.f;
   const float exposure = static_cast<float>(options_.exposure);
   const float tfar = static_cast<float>(options_.max_distance);
   const bool color = options_.color;
@@ -221,7 +232,8 @@ void Renderer::RenderRows(int y0, int y1, const geometry::SE3& T_world_cam,
       }
       float noise = 0.f;
       if (sigma > 0.f && valid[k]) {
-        noise = sigma * HashNormalFast(Mix64(noise_key ^ (static_cast<uint64_t>(y) << 32 | static_cast<uint64_t>(x))));
+        noise = sigma * HashNormalFast(Mix64(noise_key ^ (static_cast<uint64_t>(y) << 32 |
+                                                          static_cast<uint64_t>(x))));
       }
       auto to8 = [&](float v) {
         const float q = Clamp01(v) * 255.f + noise + 0.5f;

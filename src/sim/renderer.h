@@ -23,22 +23,23 @@
 namespace dspslam::sim {
 
 struct RenderOptions {
-  bool color = true;            ///< BGR images; false: 8-bit grey
-  double noise_sigma = 1.5;     ///< Gaussian pixel noise, grey levels of 255 (0: off)
-  double blur_sigma = 0.0;      ///< Gaussian blur after rendering, pixels (0: off)
-  bool shadows = true;          ///< cast sun shadows
-  double ambient = 0.55;        ///< sky light
-  double sun = 0.65;            ///< direct sunlight
-  double fog_distance = 350.0;  ///< distance at which fog covers 63 % of the colour, m (0: off)
-  double exposure = 1.0;        ///< colour scale before clamping
-  double max_distance = 3000.0; ///< rays end here (sky beyond), m
-  double field_of_view_deg = 0; ///< full field of view of the lens; pixels beyond are black (0: the model's)
+  bool color = true;             ///< BGR images; false: 8-bit grey
+  double noise_sigma = 1.5;      ///< Gaussian pixel noise, grey levels of 255 (0: off)
+  double blur_sigma = 0.0;       ///< Gaussian blur after rendering, pixels (0: off)
+  bool shadows = true;           ///< cast sun shadows
+  double ambient = 0.55;         ///< sky light
+  double sun = 0.65;             ///< direct sunlight
+  double fog_distance = 350.0;   ///< distance at which fog covers 63 % of the colour, m (0: off)
+  double exposure = 1.0;         ///< colour scale before clamping
+  double max_distance = 3000.0;  ///< rays end here (sky beyond), m
+  double field_of_view_deg =
+      0;  ///< full field of view of the lens; pixels beyond are black (0: the model's)
 };
 
 /// A hit turned into what shading needs.
 struct SurfacePoint {
-  Eigen::Vector3f p = Eigen::Vector3f::Zero();  ///< world position
-  Eigen::Vector3f n = Eigen::Vector3f::UnitZ(); ///< world unit normal, facing the ray origin
+  Eigen::Vector3f p = Eigen::Vector3f::Zero();   ///< world position
+  Eigen::Vector3f n = Eigen::Vector3f::UnitZ();  ///< world unit normal, facing the ray origin
   Rgb albedo = Rgb::Zero();
   int object = -1;  ///< object index, -1: static world
 };

@@ -41,13 +41,11 @@ struct Piece {
   Vector2d start = Vector2d::Zero();
   double heading = 0.0;  ///< at the start
   double length = 0.0;
-  double k = 0.0;        ///< signed κmax (curves)
-  int leg = -1;          ///< lines: the leg they belong to
+  double k = 0.0;  ///< signed κmax (curves)
+  int leg = -1;    ///< lines: the leg they belong to
 };
 
-[[noreturn]] void Fail(const std::string& what) {
-  throw std::invalid_argument("route." + what);
-}
+[[noreturn]] void Fail(const std::string& what) { throw std::invalid_argument("route." + what); }
 
 }  // namespace
 
@@ -56,7 +54,8 @@ SE3 BodyFromCamera(const RigOptions& r) {
   base.col(0) = Vec3(0, -1, 0);  // camera x (right) = -body y
   base.col(1) = Vec3(0, 0, -1);  // camera y (down) = -body z
   base.col(2) = Vec3(1, 0, 0);   // camera z (forward) = body x
-  const Mat3 R = Rz(Deg(r.camera_yaw_deg)) * Ry(Deg(r.camera_pitch_deg)) * Rx(Deg(r.camera_roll_deg)) * base;
+  const Mat3 R =
+      Rz(Deg(r.camera_yaw_deg)) * Ry(Deg(r.camera_pitch_deg)) * Rx(Deg(r.camera_roll_deg)) * base;
   return SE3(R, Vec3(r.camera_x, r.camera_y, r.camera_z));
 }
 
@@ -102,7 +101,8 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
     legs_.push_back(leg);
   }
   for (size_t k = 0; k + 1 < dirs.size(); ++k) {
-    if (dirs[k].dot(dirs[k + 1]) < -0.5) Fail("nodes[" + std::to_string(k + 2) + "]: U-turns are not supported");
+    if (dirs[k].dot(dirs[k + 1]) < -0.5)
+      Fail("nodes[" + std::to_string(k + 2) + "]: U-turns are not supported");
   }
 
   // Pieces: line, curve, line, ..., line.
@@ -166,7 +166,8 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
       const int steps = 4000;
       for (int i = 0; i < steps; ++i) {
         const double u = (i + 0.5) * curve.length / steps;
-        const double h = curve.heading + (curve.k > 0 ? 1.0 : -1.0) * CurveHeading(u, curve.length, std::abs(curve.k));
+        const double h = curve.heading + (curve.k > 0 ? 1.0 : -1.0) *
+                                             CurveHeading(u, curve.length, std::abs(curve.k));
         p += Vector2d(std::cos(h), std::sin(h)) * (curve.length / steps);
       }
       cursor = p;
@@ -239,7 +240,8 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
           if ((along_x && std::abs(d.x()) < 0.5) || (!along_x && std::abs(d.y()) < 0.5)) continue;
           // Same street?
           const double lat = along_x ? p.start.y() : p.start.x();
-          const double street = along_x ? world.street_y()[leg.street] : world.street_x()[leg.street];
+          const double street =
+              along_x ? world.street_y()[leg.street] : world.street_x()[leg.street];
           if (std::abs(lat - street) > world.options().road_half_width) continue;
           // Arc range of the line inside the leg's segment.
           const double a_start = along_x ? p.start.x() : p.start.y();
@@ -269,8 +271,10 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
     v[i] = std::max(target, o.speed_min);
   }
   for (int pass = 0; pass < 2; ++pass) {
-    for (int i = 1; i < n; ++i) v[i] = std::min(v[i], std::sqrt(v[i - 1] * v[i - 1] + 2.0 * o.accel * ds_));
-    for (int i = n - 2; i >= 0; --i) v[i] = std::min(v[i], std::sqrt(v[i + 1] * v[i + 1] + 2.0 * o.decel * ds_));
+    for (int i = 1; i < n; ++i)
+      v[i] = std::min(v[i], std::sqrt(v[i - 1] * v[i - 1] + 2.0 * o.accel * ds_));
+    for (int i = n - 2; i >= 0; --i)
+      v[i] = std::min(v[i], std::sqrt(v[i + 1] * v[i + 1] + 2.0 * o.decel * ds_));
     // Moving average over ±4 m (makes the acceleration continuous).
     const int w = static_cast<int>(4.0 / ds_);
     std::vector<double> prefix(n + 1, 0.0);
@@ -284,7 +288,8 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
   }
   for (int i = 0; i < n; ++i) samples_[i].speed = std::clamp(v[i], o.speed_min, o.speed_max);
   t_.assign(n, 0.0);
-  for (int i = 1; i < n; ++i) t_[i] = t_[i - 1] + 2.0 * ds_ / (samples_[i - 1].speed + samples_[i].speed);
+  for (int i = 1; i < n; ++i)
+    t_[i] = t_[i - 1] + 2.0 * ds_ / (samples_[i - 1].speed + samples_[i].speed);
   for (int i = 0; i < n; ++i) {
     const int a = std::max(0, i - 1), b = std::min(n - 1, i + 1);
     const double dv = samples_[b].speed - samples_[a].speed;
@@ -347,8 +352,10 @@ SE3 Route::BodyPose(double t) const {
   const RouteOptions& o = options_;
   const double z = o.bump_amplitude * Noise1(s / 2.3, seed_ + 1);
   const double a_lat = smp.speed * smp.speed * smp.curvature;
-  const double pitch = -o.pitch_per_accel * smp.accel + 0.15 * o.bump_amplitude * Noise1(s / 1.7, seed_ + 2);
-  const double roll = o.roll_per_accel * a_lat + 0.15 * o.bump_amplitude * Noise1(s / 1.9, seed_ + 3);
+  const double pitch =
+      -o.pitch_per_accel * smp.accel + 0.15 * o.bump_amplitude * Noise1(s / 1.7, seed_ + 2);
+  const double roll =
+      o.roll_per_accel * a_lat + 0.15 * o.bump_amplitude * Noise1(s / 1.9, seed_ + 3);
   const Mat3 R = Rz(smp.heading) * Ry(pitch) * Rx(roll);
   return SE3(R, Vec3(smp.x, smp.y, z));
 }

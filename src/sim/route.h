@@ -27,27 +27,27 @@ struct RouteOptions {
   /// must share a street, no U-turns. The drive starts between the first two and ends at the
   /// last one.
   std::vector<std::array<int, 2>> nodes = {{0, 1}, {1, 1}, {1, 2}, {2, 2}};
-  double start_fraction = 0.25;   ///< start point along the first street segment, in [0, 0.9]
-  double speed_min = 5.0;         ///< m/s, hard lower limit
-  double speed_max = 12.0;        ///< m/s, hard upper limit
-  double cruise_speed = 9.0;      ///< mean speed on straight streets, m/s
-  double speed_variation = 1.5;   ///< amplitude of the slow cruise-speed changes, m/s
-  double speed_wavelength = 80.0; ///< distance over which the cruise speed changes, m
-  double lateral_accel = 3.2;     ///< limit in the turns, m/s²
-  double accel = 1.2;             ///< longitudinal acceleration limit, m/s²
-  double decel = 2.0;             ///< braking limit, m/s²
-  double right_turn_radius = 7.0; ///< 1/κmax of right turns, m
-  double left_turn_radius = 11.0; ///< 1/κmax of left turns, m
-  double bump_amplitude = 0.008;  ///< vertical road bumps, m
-  double pitch_per_accel = 0.006; ///< body pitch per m/s² of acceleration, rad
-  double roll_per_accel = 0.008;  ///< body roll per m/s² of lateral acceleration, rad
+  double start_fraction = 0.25;    ///< start point along the first street segment, in [0, 0.9]
+  double speed_min = 5.0;          ///< m/s, hard lower limit
+  double speed_max = 12.0;         ///< m/s, hard upper limit
+  double cruise_speed = 9.0;       ///< mean speed on straight streets, m/s
+  double speed_variation = 1.5;    ///< amplitude of the slow cruise-speed changes, m/s
+  double speed_wavelength = 80.0;  ///< distance over which the cruise speed changes, m
+  double lateral_accel = 3.2;      ///< limit in the turns, m/s²
+  double accel = 1.2;              ///< longitudinal acceleration limit, m/s²
+  double decel = 2.0;              ///< braking limit, m/s²
+  double right_turn_radius = 7.0;  ///< 1/κmax of right turns, m
+  double left_turn_radius = 11.0;  ///< 1/κmax of left turns, m
+  double bump_amplitude = 0.008;   ///< vertical road bumps, m
+  double pitch_per_accel = 0.006;  ///< body pitch per m/s² of acceleration, rad
+  double roll_per_accel = 0.008;   ///< body roll per m/s² of lateral acceleration, rad
 };
 
 /// Where the sensors sit on the vehicle (body frame: x forward, y left, z up).
 struct RigOptions {
   double camera_x = 1.2, camera_y = 0.0, camera_z = 1.6;  ///< camera centre, m
-  double camera_pitch_deg = 1.0;  ///< positive looks down
-  double camera_yaw_deg = 0.0;    ///< positive looks left
+  double camera_pitch_deg = 1.0;                          ///< positive looks down
+  double camera_yaw_deg = 0.0;                            ///< positive looks left
   double camera_roll_deg = 0.0;
   double lidar_x = 0.6, lidar_y = 0.0, lidar_z = 1.95;  ///< LiDAR centre, m
   double lidar_yaw_deg = 0.0;  ///< LiDAR x axis from the body x axis, positive to the left

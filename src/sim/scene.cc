@@ -34,10 +34,10 @@ RTCScene TriangleScene(RTCDevice device, const float* vertices, size_t num_verti
   rtcSetSceneBuildQuality(scene, quality);
   if (num_triangles > 0) {
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                          3 * sizeof(float), num_vertices));
-    auto* ix = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                             3 * sizeof(unsigned), num_triangles));
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
+        g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), num_vertices));
+    auto* ix = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
+        g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), num_triangles));
     if (!v || !ix) throw std::runtime_error("embree: cannot allocate geometry buffers");
     std::memcpy(v, vertices, num_vertices * 3 * sizeof(float));
     std::memcpy(ix, indices, num_triangles * 3 * sizeof(unsigned));
@@ -113,14 +113,14 @@ RayScene::RayScene(const StaticMesh& world, const std::vector<const shape::Mesh*
       idx.push_back(static_cast<uint32_t>(t.y()));
       idx.push_back(static_cast<uint32_t>(t.z()));
     }
-    m.objects.push_back(TriangleScene(m.device,
-                                      mesh->vertices.empty() ? nullptr : mesh->vertices[0].data(),
-                                      mesh->vertices.size(), idx.data(), mesh->triangles.size(),
-                                      RTC_BUILD_QUALITY_MEDIUM));
+    m.objects.push_back(TriangleScene(
+        m.device, mesh->vertices.empty() ? nullptr : mesh->vertices[0].data(),
+        mesh->vertices.size(), idx.data(), mesh->triangles.size(), RTC_BUILD_QUALITY_MEDIUM));
   }
 
   m.top = rtcNewScene(m.device);
-  rtcSetSceneFlags(m.top, static_cast<RTCSceneFlags>(RTC_SCENE_FLAG_DYNAMIC | RTC_SCENE_FLAG_ROBUST));
+  rtcSetSceneFlags(m.top,
+                   static_cast<RTCSceneFlags>(RTC_SCENE_FLAG_DYNAMIC | RTC_SCENE_FLAG_ROBUST));
   rtcSetSceneBuildQuality(m.top, RTC_BUILD_QUALITY_LOW);
   const std::array<float, 12> identity = ColumnMajor(geometry::SE3());
   {
@@ -153,7 +153,8 @@ RayScene::~RayScene() = default;
 
 void RayScene::SetPoses(const std::vector<geometry::SE3>& T) { SetPoses(T, T); }
 
-void RayScene::SetPoses(const std::vector<geometry::SE3>& T0, const std::vector<geometry::SE3>& T1) {
+void RayScene::SetPoses(const std::vector<geometry::SE3>& T0,
+                        const std::vector<geometry::SE3>& T1) {
   if (T0.size() != object_instances_.size() || T1.size() != object_instances_.size()) {
     throw std::logic_error("RayScene::SetPoses: one pose per object expected");
   }

@@ -21,9 +21,9 @@
 namespace dspslam::sim {
 
 struct RayHit {
-  float t = 0.f;        ///< distance along the (unit) ray
-  int object = -1;      ///< object index (into the vector given to the scene), -1: static world
-  uint32_t prim = 0;    ///< triangle index in the world mesh or the object mesh
+  float t = 0.f;           ///< distance along the (unit) ray
+  int object = -1;         ///< object index (into the vector given to the scene), -1: static world
+  uint32_t prim = 0;       ///< triangle index in the world mesh or the object mesh
   float u = 0.f, v = 0.f;  ///< barycentric coordinates of the hit in the triangle
 };
 
@@ -42,8 +42,8 @@ class RayScene {
                 const std::vector<geometry::SE3>& T_world_obj_end);
 
   /// Nearest hit along org + t dir, t in [t_near, t_far]; dir must be unit length.
-  bool Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float t_near,
-                 float t_far, float time, RayHit* hit) const;
+  bool Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float t_near, float t_far,
+                 float time, RayHit* hit) const;
   /// True when anything is hit in [t_near, t_far].
   bool Occluded(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float t_near, float t_far,
                 float time) const;

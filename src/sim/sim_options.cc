@@ -11,20 +11,20 @@
 namespace dspslam::sim {
 namespace {
 
-#define DSP_NUM(NAME, FIELD, LO, HI, HELP)                                               \
-  SimOptionInfo {                                                                        \
+#define DSP_NUM(NAME, FIELD, LO, HI, HELP)                                                     \
+  SimOptionInfo {                                                                              \
     NAME, 'd', LO, HI, HELP, [](const SimOptions& o) { return static_cast<double>(o.FIELD); }, \
-        [](SimOptions& o, double v) { o.FIELD = v; }                                    \
+        [](SimOptions& o, double v) { o.FIELD = v; }                                           \
   }
-#define DSP_INT(NAME, FIELD, LO, HI, HELP)                                               \
-  SimOptionInfo {                                                                        \
+#define DSP_INT(NAME, FIELD, LO, HI, HELP)                                                     \
+  SimOptionInfo {                                                                              \
     NAME, 'i', LO, HI, HELP, [](const SimOptions& o) { return static_cast<double>(o.FIELD); }, \
-        [](SimOptions& o, double v) { o.FIELD = static_cast<int>(v); }                  \
+        [](SimOptions& o, double v) { o.FIELD = static_cast<int>(v); }                         \
   }
-#define DSP_BOOL(NAME, FIELD, HELP)                                                      \
-  SimOptionInfo {                                                                        \
-    NAME, 'b', 0, 1, HELP, [](const SimOptions& o) { return o.FIELD ? 1.0 : 0.0; },     \
-        [](SimOptions& o, double v) { o.FIELD = v != 0.0; }                             \
+#define DSP_BOOL(NAME, FIELD, HELP)                                                 \
+  SimOptionInfo {                                                                   \
+    NAME, 'b', 0, 1, HELP, [](const SimOptions& o) { return o.FIELD ? 1.0 : 0.0; }, \
+        [](SimOptions& o, double v) { o.FIELD = v != 0.0; }                         \
   }
 
 std::vector<SimOptionInfo> BuildTable() {
@@ -47,9 +47,12 @@ std::vector<SimOptionInfo> BuildTable() {
       DSP_NUM("city.building_width_max", city.building_width_max, 3, 100, "facade length, m"),
       DSP_NUM("city.tree_spacing", city.tree_spacing, 0, 500, "mean tree distance, m (0: none)"),
       DSP_NUM("city.lamp_spacing", city.lamp_spacing, 0, 500, "mean lamp distance, m (0: none)"),
-      DSP_NUM("city.clutter_spacing", city.clutter_spacing, 0, 500, "mean clutter distance, m (0: none)"),
-      DSP_NUM("city.outer_margin", city.outer_margin, 20, 500, "blocks beyond the outer streets, m"),
-      DSP_NUM("city.no_parking_zone", city.no_parking_zone, 6, 60, "no parking near intersections, m"),
+      DSP_NUM("city.clutter_spacing", city.clutter_spacing, 0, 500,
+              "mean clutter distance, m (0: none)"),
+      DSP_NUM("city.outer_margin", city.outer_margin, 20, 500,
+              "blocks beyond the outer streets, m"),
+      DSP_NUM("city.no_parking_zone", city.no_parking_zone, 6, 60,
+              "no parking near intersections, m"),
       // route
       DSP_NUM("route.start_fraction", route.start_fraction, 0, 0.9, "start along the first street"),
       DSP_NUM("route.speed_min", route.speed_min, 0.5, 40, "m/s"),
@@ -79,10 +82,14 @@ std::vector<SimOptionInfo> BuildTable() {
       DSP_NUM("rig.lidar_pitch_deg", rig.lidar_pitch_deg, -45, 45, "deg"),
       DSP_NUM("rig.lidar_roll_deg", rig.lidar_roll_deg, -45, 45, "deg"),
       // objects
-      DSP_NUM("objects.parking_density", objects.parking_density, 0, 1, "chance a kerb slot is used"),
-      DSP_NUM("objects.bus_share", objects.bus_share, 0, 1, "share of buses (+ a car next to each)"),
-      DSP_NUM("objects.motorcycle_share", objects.motorcycle_share, 0, 1, "share of motorcycle groups"),
-      DSP_NUM("objects.pedestrian_density", objects.pedestrian_density, 0, 2, "per metre of sidewalk"),
+      DSP_NUM("objects.parking_density", objects.parking_density, 0, 1,
+              "chance a kerb slot is used"),
+      DSP_NUM("objects.bus_share", objects.bus_share, 0, 1,
+              "share of buses (+ a car next to each)"),
+      DSP_NUM("objects.motorcycle_share", objects.motorcycle_share, 0, 1,
+              "share of motorcycle groups"),
+      DSP_NUM("objects.pedestrian_density", objects.pedestrian_density, 0, 2,
+              "per metre of sidewalk"),
       DSP_NUM("objects.group_share", objects.group_share, 0, 1, "pedestrians in groups"),
       DSP_INT("objects.moving_cars", objects.moving_cars, 0, 10, "oncoming cars per leg"),
       DSP_INT("objects.moving_pedestrians", objects.moving_pedestrians, 0, 20, "walkers per leg"),
@@ -114,7 +121,8 @@ std::vector<SimOptionInfo> BuildTable() {
       DSP_NUM("render.fog_distance", render.fog_distance, 0, 1e6, "m (0: off)"),
       DSP_NUM("render.exposure", render.exposure, 0.05, 20, "colour scale"),
       DSP_NUM("render.max_distance", render.max_distance, 10, 1e6, "m"),
-      DSP_NUM("render.field_of_view_deg", render.field_of_view_deg, 0, 360, "lens FOV, deg (0: the model's)"),
+      DSP_NUM("render.field_of_view_deg", render.field_of_view_deg, 0, 360,
+              "lens FOV, deg (0: the model's)"),
       // lidar
       DSP_BOOL("lidar.enabled", lidar.enabled, "write LiDAR scans"),
       DSP_INT("lidar.beams", lidar.beams, 1, 256, "lasers"),
@@ -126,18 +134,24 @@ std::vector<SimOptionInfo> BuildTable() {
       DSP_NUM("lidar.dropout", lidar.dropout, 0, 0.99, "lost returns"),
       DSP_NUM("lidar.min_range", lidar.min_range, 0, 50, "m"),
       DSP_NUM("lidar.max_range", lidar.max_range, 1, 2000, "m"),
-      DSP_NUM("lidar.start_delay_s", lidar.start_delay_s, -1, 1, "first scan after the first frame, s"),
+      DSP_NUM("lidar.start_delay_s", lidar.start_delay_s, -1, 1,
+              "first scan after the first frame, s"),
       // detector
       DSP_NUM("detector.miss_rate", detector.miss_rate, 0, 1, "missed detections"),
       DSP_NUM("detector.false_positives", detector.false_positives, 0, 50, "per image (mean)"),
       DSP_NUM("detector.false_positives_3d", detector.false_positives_3d, 0, 50, "per scan (mean)"),
-      DSP_INT("detector.mask_morph_px", detector.mask_morph_px, -20, 20, "dilate (>0) / erode (<0)"),
-      DSP_INT("detector.mask_morph_jitter_px", detector.mask_morph_jitter_px, 0, 20, "random extra, px"),
+      DSP_INT("detector.mask_morph_px", detector.mask_morph_px, -20, 20,
+              "dilate (>0) / erode (<0)"),
+      DSP_INT("detector.mask_morph_jitter_px", detector.mask_morph_jitter_px, 0, 20,
+              "random extra, px"),
       DSP_NUM("detector.box_noise", detector.box_noise, 0, 0.5, "box edge sigma / size"),
-      DSP_NUM("detector.class_confusion", detector.class_confusion, 0, 1, "wrong class probability"),
+      DSP_NUM("detector.class_confusion", detector.class_confusion, 0, 1,
+              "wrong class probability"),
       DSP_NUM("detector.score_noise", detector.score_noise, 0, 0.5, "score sigma"),
-      DSP_INT("detector.min_mask_pixels", detector.min_mask_pixels, 1, 10000000, "2D detection minimum"),
-      DSP_INT("detector.min_points_3d", detector.min_points_3d, 1, 10000000, "3D detection minimum"),
+      DSP_INT("detector.min_mask_pixels", detector.min_mask_pixels, 1, 10000000,
+              "2D detection minimum"),
+      DSP_INT("detector.min_points_3d", detector.min_points_3d, 1, 10000000,
+              "3D detection minimum"),
       DSP_NUM("detector.center_noise", detector.center_noise, 0, 10, "3D centre sigma, m"),
       DSP_NUM("detector.size_noise", detector.size_noise, 0, 0.5, "3D size sigma, fraction"),
       DSP_NUM("detector.yaw_noise_deg", detector.yaw_noise_deg, 0, 180, "3D yaw sigma, deg"),
@@ -162,7 +176,8 @@ std::string Num(double v) {
 
 std::string Range(const SimOptionInfo& o) {
   if (o.kind == 'b') return "0 or 1";
-  return std::string(o.kind == 'i' ? "an integer" : "a number") + " in [" + Num(o.min) + ", " + Num(o.max) + "]";
+  return std::string(o.kind == 'i' ? "an integer" : "a number") + " in [" + Num(o.min) + ", " +
+         Num(o.max) + "]";
 }
 
 [[noreturn]] void Bad(const std::string& name, double value, const std::string& expected) {
@@ -227,14 +242,16 @@ void CheckCityOptions(const CityOptions& c) {
   o.city = c;
   CheckPrefix(o, "city.");
   Less("city.block_min", c.block_min, "city.block_max", c.block_max, false);
-  Less("city.building_height_min", c.building_height_min, "city.building_height_max", c.building_height_max, false);
-  Less("city.building_width_min", c.building_width_min, "city.building_width_max", c.building_width_max, false);
+  Less("city.building_height_min", c.building_height_min, "city.building_height_max",
+       c.building_height_max, false);
+  Less("city.building_width_min", c.building_width_min, "city.building_width_max",
+       c.building_width_max, false);
   Less("city.lane_offset", c.lane_offset, "city.road_half_width", c.road_half_width);
   Less("city.lane_offset + city.lane_half_width", c.lane_offset + c.lane_half_width,
        "city.road_half_width", c.road_half_width, false);
   // Blocks must hold the sidewalks and buildings at least.
-  Less("2 * (city.road_half_width + city.sidewalk_width) + 20", 2 * (c.road_half_width + c.sidewalk_width) + 20,
-       "city.block_min", c.block_min, false);
+  Less("2 * (city.road_half_width + city.sidewalk_width) + 20",
+       2 * (c.road_half_width + c.sidewalk_width) + 20, "city.block_min", c.block_min, false);
   for (const auto& [name, v] : {std::pair{"city.tree_spacing", c.tree_spacing},
                                 std::pair{"city.lamp_spacing", c.lamp_spacing},
                                 std::pair{"city.clutter_spacing", c.clutter_spacing}}) {
@@ -248,8 +265,9 @@ void CheckRouteOptions(const RouteOptions& r) {
   CheckPrefix(o, "route.");
   Less("route.speed_min", r.speed_min, "route.speed_max", r.speed_max);
   if (r.cruise_speed < r.speed_min || r.cruise_speed > r.speed_max) {
-    Bad("route.cruise_speed", r.cruise_speed, "a value in [route.speed_min, route.speed_max] = [" +
-                                                  Num(r.speed_min) + ", " + Num(r.speed_max) + "]");
+    Bad("route.cruise_speed", r.cruise_speed,
+        "a value in [route.speed_min, route.speed_max] = [" + Num(r.speed_min) + ", " +
+            Num(r.speed_max) + "]");
   }
   if (r.nodes.size() < 2) {
     throw std::invalid_argument("sim option route.nodes = \"" + FormatNodes(r.nodes) +
@@ -261,8 +279,10 @@ void CheckObjectOptions(const ObjectOptions& x) {
   SimOptions o;
   o.objects = x;
   CheckPrefix(o, "objects.");
-  Less("objects.mesh_resolution_min", x.mesh_resolution_min, "objects.mesh_resolution_max", x.mesh_resolution_max, false);
-  Less("objects.bus_share + objects.motorcycle_share", x.bus_share + x.motorcycle_share, "1", 1.0, false);
+  Less("objects.mesh_resolution_min", x.mesh_resolution_min, "objects.mesh_resolution_max",
+       x.mesh_resolution_max, false);
+  Less("objects.bus_share + objects.motorcycle_share", x.bus_share + x.motorcycle_share, "1", 1.0,
+       false);
 }
 
 void CheckRenderOptions(const RenderOptions& r) {
@@ -275,11 +295,13 @@ void CheckLidarSimOptions(const LidarSimOptions& l) {
   SimOptions o;
   o.lidar = l;
   CheckPrefix(o, "lidar.");
-  Less("lidar.vertical_min_deg", l.vertical_min_deg, "lidar.vertical_max_deg", l.vertical_max_deg, l.beams > 1);
+  Less("lidar.vertical_min_deg", l.vertical_min_deg, "lidar.vertical_max_deg", l.vertical_max_deg,
+       l.beams > 1);
   Less("lidar.min_range", l.min_range, "lidar.max_range", l.max_range);
   const double cols = 360.0 / l.azimuth_step_deg;
   if (std::abs(cols - std::round(cols)) > 1e-6) {
-    Bad("lidar.azimuth_step_deg", l.azimuth_step_deg, "a divisor of 360 (e.g. 0.1, 0.2, 0.25, 0.4)");
+    Bad("lidar.azimuth_step_deg", l.azimuth_step_deg,
+        "a divisor of 360 (e.g. 0.1, 0.2, 0.25, 0.4)");
   }
 }
 
@@ -303,7 +325,8 @@ void SimOptions::Check() const {
     throw std::invalid_argument(std::string("sim option camera: ") + e.what());
   }
   if (duration_s != 0.0 && duration_s * camera.fps < 1.0) {
-    Bad("duration_s", duration_s, "at least one frame period (1 / camera.fps = " + Num(1.0 / camera.fps) + " s)");
+    Bad("duration_s", duration_s,
+        "at least one frame period (1 / camera.fps = " + Num(1.0 / camera.fps) + " s)");
   }
   CheckRenderOptions(render);
   CheckLidarSimOptions(lidar);
@@ -335,15 +358,19 @@ void SetSimOption(SimOptions* o, const std::string& name, const std::string& val
     int64_t v = 0;
     const auto r = std::from_chars(value.data(), value.data() + value.size(), v);
     if (r.ec != std::errc() || r.ptr != value.data() + value.size() || v < 0) {
-      core::ThrowInputError(where, "expected a non-negative integer (nanoseconds), got '" + value + "'");
+      core::ThrowInputError(where,
+                            "expected a non-negative integer (nanoseconds), got '" + value + "'");
     }
     o->start_time_ns = v;
     return;
   }
   if (name == "camera.type") {
-    if (value == "PinHole" || value == "pinhole") o->camera.type = camera::CameraType::kPinhole;
-    else if (value == "KannalaBrandt8" || value == "fisheye") o->camera.type = camera::CameraType::kKannalaBrandt8;
-    else core::ThrowInputError(where, "expected PinHole or KannalaBrandt8, got '" + value + "'");
+    if (value == "PinHole" || value == "pinhole")
+      o->camera.type = camera::CameraType::kPinhole;
+    else if (value == "KannalaBrandt8" || value == "fisheye")
+      o->camera.type = camera::CameraType::kKannalaBrandt8;
+    else
+      core::ThrowInputError(where, "expected PinHole or KannalaBrandt8, got '" + value + "'");
     return;
   }
   if (name == "route.nodes") {
@@ -355,11 +382,13 @@ void SetSimOption(SimOptions* o, const std::string& name, const std::string& val
       char comma = 0, extra = 0;
       std::stringstream is(item);
       if (!(is >> i >> comma >> j) || comma != ',' || (is >> extra)) {
-        core::ThrowInputError(where, "expected \"i,j;i,j;...\" (intersections), got '" + value + "'");
+        core::ThrowInputError(where,
+                              "expected \"i,j;i,j;...\" (intersections), got '" + value + "'");
       }
       nodes.push_back({i, j});
     }
-    if (nodes.size() < 2) core::ThrowInputError(where, "expected at least two intersections, got '" + value + "'");
+    if (nodes.size() < 2)
+      core::ThrowInputError(where, "expected at least two intersections, got '" + value + "'");
     o->route.nodes = nodes;
     return;
   }
@@ -380,14 +409,18 @@ void SetSimOption(SimOptions* o, const std::string& name, const std::string& val
 std::string FormatSimOptions(const SimOptions& o) {
   std::ostringstream out;
   char line[256];
-  std::snprintf(line, sizeof(line), "%-32s %-14s %-28s %s\n", "option", "value", "accepted", "meaning");
+  std::snprintf(line, sizeof(line), "%-32s %-14s %-28s %s\n", "option", "value", "accepted",
+                "meaning");
   out << line;
-  auto row = [&](const std::string& n, const std::string& v, const std::string& r, const std::string& h) {
-    std::snprintf(line, sizeof(line), "%-32s %-14s %-28s %s\n", n.c_str(), v.c_str(), r.c_str(), h.c_str());
+  auto row = [&](const std::string& n, const std::string& v, const std::string& r,
+                 const std::string& h) {
+    std::snprintf(line, sizeof(line), "%-32s %-14s %-28s %s\n", n.c_str(), v.c_str(), r.c_str(),
+                  h.c_str());
     out << line;
   };
   row("seed", std::to_string(o.seed), "an integer >= 0", "random seed");
-  row("start_time_ns", std::to_string(o.start_time_ns), "an integer >= 0", "time stamp of the start");
+  row("start_time_ns", std::to_string(o.start_time_ns), "an integer >= 0",
+      "time stamp of the start");
   row("camera.type", camera::ToString(o.camera.type), "PinHole or KannalaBrandt8", "camera model");
   row("route.nodes", FormatNodes(o.route.nodes), "\"i,j;i,j;...\"", "intersections visited");
   for (const SimOptionInfo& info : SimOptionTable()) {

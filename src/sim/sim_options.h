@@ -54,9 +54,9 @@ struct SimOptions {
 
 /// One numeric or boolean option: its command-line name and range.
 struct SimOptionInfo {
-  std::string name;   ///< e.g. "lidar.beams"
-  char kind = 'd';    ///< 'd' number, 'i' integer, 'b' boolean (0 / 1)
-  double min = 0.0;   ///< accepted range (inclusive)
+  std::string name;  ///< e.g. "lidar.beams"
+  char kind = 'd';   ///< 'd' number, 'i' integer, 'b' boolean (0 / 1)
+  double min = 0.0;  ///< accepted range (inclusive)
   double max = 0.0;
   std::string help;
   std::function<double(const SimOptions&)> get;

@@ -4,12 +4,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <deque>
 #include <exception>
 #include <mutex>
-#include <cmath>
-#include <cstdio>
 #include <stdexcept>
 #include <thread>
 
@@ -105,8 +105,9 @@ class OutputQueue {
 Simulator::Simulator(SimOptions options) : options_(std::move(options)) {
   const auto t0 = Clock::now();
   options_.Check();
-  threads_ = options_.threads > 0 ? options_.threads
-                                  : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  threads_ = options_.threads > 0
+                 ? options_.threads
+                 : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   const uint64_t seed = options_.seed;
   world_ = std::make_unique<World>(options_.city, Hash(seed, 1));
   route_ = std::make_unique<Route>(*world_, options_.route, Hash(seed, 2));
@@ -146,15 +147,16 @@ Simulator::Simulator(SimOptions options) : options_(std::move(options)) {
   scene_ = std::make_unique<RayScene>(world_->mesh(), meshes);
   renderer_ = std::make_unique<Renderer>(camera_, options_.render, *world_, objects_, *scene_);
   if (options_.lidar.enabled) {
-    lidar_ = std::make_unique<LidarSimulator>(options_.lidar, *world_, objects_, scene_.get(), *route_,
-                                              T_body_lidar_, Hash(seed, 4));
+    lidar_ = std::make_unique<LidarSimulator>(options_.lidar, *world_, objects_, scene_.get(),
+                                              *route_, T_body_lidar_, Hash(seed, 4));
   }
   setup_s_ = Seconds(t0, Clock::now());
   size_t triangles = world_->mesh().triangles.size();
   for (const SimObject& o : objects_) triangles += o.mesh.triangles.size();
-  spdlog::info("sim: preset {} seed {}: {} objects, {} triangles, {} frames, {} scans, set up in {:.2f} s",
-               options_.preset, options_.seed, objects_.size(), triangles, frame_times_.size(),
-               scan_times_.size(), setup_s_);
+  spdlog::info(
+      "sim: preset {} seed {}: {} objects, {} triangles, {} frames, {} scans, set up in {:.2f} s",
+      options_.preset, options_.seed, objects_.size(), triangles, frame_times_.size(),
+      scan_times_.size(), setup_s_);
 }
 
 Simulator::~Simulator() = default;
@@ -199,8 +201,9 @@ void Simulator::RenderFrame(int index, bool want_depth, RenderedFrame* out) {
   const double t = frame_times_.at(index);
   const std::vector<geometry::SE3> poses = ObjectPoses(t);
   scene_->SetPoses(poses);
-  renderer_->Render(CameraPose(t), poses, Hash(options_.seed, 0xf7a3e, static_cast<uint64_t>(index)),
-                    threads_, want_depth, out);
+  renderer_->Render(CameraPose(t), poses,
+                    Hash(options_.seed, 0xf7a3e, static_cast<uint64_t>(index)), threads_,
+                    want_depth, out);
 }
 
 lidar::LidarScan Simulator::SimulateScan(int index, std::vector<uint16_t>* labels) {
@@ -243,7 +246,8 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
   for (size_t k = 0; k < objects_.size(); ++k) {
     const SimObject& o = objects_[k];
     if (!o.motion.moving) {
-      stats[k].min_distance = route_->DistanceToPath(o.T_world_obj.translation().head<2>(), path_end);
+      stats[k].min_distance =
+          route_->DistanceToPath(o.T_world_obj.translation().head<2>(), path_end);
     }
   }
 
@@ -272,7 +276,8 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
         const geometry::SE3 T_world_cam = CameraPose(t);
         queue.Push([&, f, index, t, t_ns, T_world_cam] {
           writer.AddFrame(t_ns, f->image);
-          if (oo.masks) WriteMask(root / "groundtruth" / "masks" / Numbered(index, ".png"), f->mask);
+          if (oo.masks)
+            WriteMask(root / "groundtruth" / "masks" / Numbered(index, ".png"), f->mask);
           const MaskStats ms = ComputeMaskStats(f->mask, max_id);
           for (size_t k = 0; k < objects_.size(); ++k) {
             const int64_t a = ms.area[objects_[k].id];
@@ -320,7 +325,8 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
           if (oo.detections) {
             const auto dets = Detect3D(*labels, objects_, T_lidar_obj, options_.detector,
                                        Hash(options_.seed, 0xde8, static_cast<uint64_t>(index)));
-            WriteDetections3D(root / "detections" / "3d" / Numbered(index, ".json"), index, scan->t_ns, dets);
+            WriteDetections3D(root / "detections" / "3d" / Numbered(index, ".json"), index,
+                              scan->t_ns, dets);
           }
           lidar_traj.push_back({scan->t_ns, T_world_lidar});
           sample_ns.push_back(scan->t_ns);
@@ -341,14 +347,16 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
     const SimObject& o = objects_[k];
     if (!o.motion.moving) continue;
     for (size_t i = 0; i < sample_t.size(); i += 5) {
-      stats[k].min_distance = std::min(
-          stats[k].min_distance, route_->DistanceToPath(o.PoseAt(sample_t[i]).translation().head<2>(), path_end));
+      stats[k].min_distance =
+          std::min(stats[k].min_distance,
+                   route_->DistanceToPath(o.PoseAt(sample_t[i]).translation().head<2>(), path_end));
     }
   }
   // Sample times in time order for the trajectories of moving objects.
   std::vector<size_t> order(sample_ns.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return sample_ns[a] < sample_ns[b]; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return sample_ns[a] < sample_ns[b]; });
   std::vector<int64_t> ns_sorted;
   std::vector<double> t_sorted;
   for (size_t i : order) {
@@ -358,7 +366,8 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
   }
   WriteObjectsJson(root / "groundtruth" / "objects.json", objects_, stats, ns_sorted, t_sorted,
                    options_.start_time_ns);
-  if (!lidar_traj.empty()) io::WriteTrajectoryTum(lidar_traj, root / "groundtruth" / "lidar_poses_tum.txt");
+  if (!lidar_traj.empty())
+    io::WriteTrajectoryTum(lidar_traj, root / "groundtruth" / "lidar_poses_tum.txt");
   writer.SetGroundTruth(cam_traj);
   writer.Finish();
 
@@ -376,12 +385,14 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
     if (stats[k].frames_visible > 0) ++s.objects_seen;
     if (stats[k].min_distance <= 30.0) {
       ++s.objects_near;
-      if (s.min_points_near < 0 || stats[k].max_points < s.min_points_near) s.min_points_near = stats[k].max_points;
+      if (s.min_points_near < 0 || stats[k].max_points < s.min_points_near)
+        s.min_points_near = stats[k].max_points;
     }
   }
   if (s.min_points_near < 0) s.min_points_near = 0;
-  spdlog::info("sim: wrote {} ({} frames, {} scans, {} objects, {} seen) in {:.2f} s: {:.1f} frames/s",
-               out.string(), s.frames, s.scans, s.objects, s.objects_seen, s.run_s, s.frames_per_s);
+  spdlog::info(
+      "sim: wrote {} ({} frames, {} scans, {} objects, {} seen) in {:.2f} s: {:.1f} frames/s",
+      out.string(), s.frames, s.scans, s.objects, s.objects_seen, s.run_s, s.frames_per_s);
   return s;
 }
 

@@ -92,7 +92,8 @@ TEST_F(TinySim, GenericReaderReadsTheOutput) {
   EXPECT_EQ(info.settings.camera.width, 416);
   EXPECT_EQ(info.settings.camera.height, 128);
   ASSERT_TRUE(info.settings.lidar);
-  EXPECT_LT((info.settings.lidar->T_cam_lidar.Matrix() - sim_->T_cam_lidar().Matrix()).norm(), 1e-9);
+  EXPECT_LT((info.settings.lidar->T_cam_lidar.Matrix() - sim_->T_cam_lidar().Matrix()).norm(),
+            1e-9);
   // Asynchronous streams: the first scan is not at a frame time.
   EXPECT_NE(info.scan_times_ns[0], info.frame_times_ns[0]);
   ASSERT_TRUE(info.groundtruth);
@@ -166,7 +167,8 @@ void CheckMasksAgainstMeshes(Simulator* sim, const std::vector<int>& frames,
                              const std::function<cv::Mat(int)>& mask_of, int* objects_checked) {
   const camera::CameraModel& cam = *sim->camera();
   // Pixels beyond the lens circle are black and carry no id (render.field_of_view_deg).
-  const double lens_half_angle = 0.5 * sim->options().render.field_of_view_deg * 3.14159265358979 / 180.0;
+  const double lens_half_angle =
+      0.5 * sim->options().render.field_of_view_deg * 3.14159265358979 / 180.0;
   int checked = 0;
   double all_area = 0, all_agree = 0;
   for (int f : frames) {
@@ -187,32 +189,38 @@ void CheckMasksAgainstMeshes(Simulator* sim, const std::vector<int>& frames,
         const geometry::Vec3 m = (a + b + c) / 3.0;
         if (-(b - a).cross(c - a).normalized().dot(m.normalized()) < 0.05) continue;  // not facing
         if (lens_half_angle > 0 && std::acos(m.normalized().z()) > lens_half_angle - 0.02) continue;
-        const auto ua = cam.Project(a), ub = cam.Project(b), uc = cam.Project(c), um = cam.Project(m);
+        const auto ua = cam.Project(a), ub = cam.Project(b), uc = cam.Project(c),
+                   um = cam.Project(m);
         if (!ua || !ub || !uc || !um || !cam.InImage(*um, 1.0)) continue;
-        const double px = 0.5 * std::abs((*ub - *ua).x() * (*uc - *ua).y() - (*ub - *ua).y() * (*uc - *ua).x());
+        const double px =
+            0.5 * std::abs((*ub - *ua).x() * (*uc - *ua).y() - (*ub - *ua).y() * (*uc - *ua).x());
         const geometry::Vec3 pw = T_cam_world.Inverse() * m;
         const double dist = (pw - c_world).norm();
         RayHit hit;
-        if (sim->scene().Intersect(c_world.cast<float>(), ((pw - c_world) / dist).cast<float>(), 0.05f,
-                                   static_cast<float>(dist + 1.0), 0.f, &hit) &&
+        if (sim->scene().Intersect(c_world.cast<float>(), ((pw - c_world) / dist).cast<float>(),
+                                   0.05f, static_cast<float>(dist + 1.0), 0.f, &hit) &&
             hit.t < dist - 0.03) {
           continue;  // hidden by something in front
         }
         area += px;
-        const int x = static_cast<int>(std::lround(um->x())), y = static_cast<int>(std::lround(um->y()));
+        const int x = static_cast<int>(std::lround(um->x())),
+                  y = static_cast<int>(std::lround(um->y()));
         if (mask.at<uint16_t>(y, x) == o.id) agree += px;
       }
       if (area < 200.0) continue;
       ++checked;
       all_area += area;
       all_agree += agree;
-      EXPECT_GE(agree, (area >= 500.0 ? 0.95 : 0.90) * area) << "frame " << f << " object " << o.id << " (" << ToString(o.cls)
-                                    << "): " << agree << " of " << area << " px of its visible projection";
+      EXPECT_GE(agree, (area >= 500.0 ? 0.95 : 0.90) * area)
+          << "frame " << f << " object " << o.id << " (" << ToString(o.cls) << "): " << agree
+          << " of " << area << " px of its visible projection";
     }
   }
   EXPECT_GE(all_agree, 0.97 * all_area);
-  spdlog::info("masks vs projected meshes: {:.0f} of {:.0f} px ({:.1f} %) of the visible projections carry the id",
-               all_agree, all_area, all_area > 0 ? 100.0 * all_agree / all_area : 0.0);
+  spdlog::info(
+      "masks vs projected meshes: {:.0f} of {:.0f} px ({:.1f} %) of the visible projections carry "
+      "the id",
+      all_agree, all_area, all_area > 0 ? 100.0 * all_agree / all_area : 0.0);
   *objects_checked = checked;
 }
 
@@ -249,7 +257,8 @@ TEST(SimFisheye, MasksAgreeWithProjectedMeshesThroughTheFisheyeModel) {
   EXPECT_EQ(f0.image.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 0));
   EXPECT_GT(cv::sum(f0.image.row(240))[0], 1000.0);
   int checked = 0;
-  CheckMasksAgainstMeshes(&sim, {0, 6, 12}, [&](int f) { return sim.RenderFrame(f).mask; }, &checked);
+  CheckMasksAgainstMeshes(
+      &sim, {0, 6, 12}, [&](int f) { return sim.RenderFrame(f).mask; }, &checked);
   EXPECT_GE(checked, 3);
 }
 
@@ -298,7 +307,8 @@ TEST_F(TinySim, ObjectsNearTheRouteGetEnoughLidarPoints) {
   for (const SimObject& o : sim_->objects()) {
     double d = 1e9;
     for (double t : sim_->frame_times()) {
-      d = std::min(d, sim_->route().DistanceToPath(o.PoseAt(t).translation().head<2>(), sim_->duration()));
+      d = std::min(
+          d, sim_->route().DistanceToPath(o.PoseAt(t).translation().head<2>(), sim_->duration()));
     }
     if (d > 30.0) continue;
     ++near;
@@ -314,14 +324,17 @@ TEST_F(TinySim, DetectionsMatchTheMasksAndBoxes) {
   for (int f : {5, 30}) {
     char name[32];
     std::snprintf(name, sizeof(name), "%06d", f);
-    const cv::Mat mask = cv::imread((seq() / "groundtruth" / "masks" / (std::string(name) + ".png")).string(),
-                                    cv::IMREAD_UNCHANGED);
-    const nlohmann::json j = nlohmann::json::parse(ReadBytes(seq() / "detections" / "2d" / (std::string(name) + ".json")));
+    const cv::Mat mask =
+        cv::imread((seq() / "groundtruth" / "masks" / (std::string(name) + ".png")).string(),
+                   cv::IMREAD_UNCHANGED);
+    const nlohmann::json j = nlohmann::json::parse(
+        ReadBytes(seq() / "detections" / "2d" / (std::string(name) + ".json")));
     EXPECT_EQ(j["frame"], f);
     for (const auto& d : j["detections"]) {
       const int id = d["object_id"];
       ASSERT_GT(id, 0);
-      const auto rle = RleFromString(d["mask"]["counts"].get<std::string>(), d["mask"]["size"][0], d["mask"]["size"][1]);
+      const auto rle = RleFromString(d["mask"]["counts"].get<std::string>(), d["mask"]["size"][0],
+                                     d["mask"]["size"][1]);
       ASSERT_TRUE(rle);
       cv::Mat expect;
       cv::compare(mask, cv::Scalar(id), expect, cv::CMP_EQ);
@@ -331,7 +344,8 @@ TEST_F(TinySim, DetectionsMatchTheMasksAndBoxes) {
   }
   // 3D boxes: the object's pose in the LiDAR frame at the scan time.
   const int s = 4;
-  const nlohmann::json j = nlohmann::json::parse(ReadBytes(seq() / "detections" / "3d" / "000004.json"));
+  const nlohmann::json j =
+      nlohmann::json::parse(ReadBytes(seq() / "detections" / "3d" / "000004.json"));
   ASSERT_FALSE(j["detections"].empty());
   const double t = sim_->scan_times()[s];
   for (const auto& d : j["detections"]) {

@@ -107,17 +107,24 @@ Rgb HsvToRgb(float h, float s, float v) {
   const float f = h * 6.f - i;
   const float p = v * (1.f - s), q = v * (1.f - f * s), t = v * (1.f - (1.f - f) * s);
   switch (static_cast<int>(i) % 6) {
-    case 0: return {v, t, p};
-    case 1: return {q, v, p};
-    case 2: return {p, v, t};
-    case 3: return {p, q, v};
-    case 4: return {t, p, v};
-    default: return {v, p, q};
+    case 0:
+      return {v, t, p};
+    case 1:
+      return {q, v, p};
+    case 2:
+      return {p, v, t};
+    case 3:
+      return {p, q, v};
+    case 4:
+      return {t, p, v};
+    default:
+      return {v, p, q};
   }
 }
 /// A saturated random colour (signs, graffiti, posters, clothes).
 Rgb VividColor(uint32_t h) {
-  return HsvToRgb(Unit32(h), 0.55f + 0.45f * Unit32(LowBias(h)), 0.45f + 0.5f * Unit32(LowBias(h ^ 0x1234567u)));
+  return HsvToRgb(Unit32(h), 0.55f + 0.45f * Unit32(LowBias(h)),
+                  0.45f + 0.5f * Unit32(LowBias(h ^ 0x1234567u)));
 }
 
 /// Graffiti: blobby letters (noise isolines) with an outline, in one or two colours.
@@ -149,8 +156,8 @@ Rgb Poster(float x, float y, float w, float h, uint32_t seed, float footprint) {
   const float line_h = h * 0.12f;
   for (int l = 0; l < 2; ++l) {
     const float y0 = h * (0.12f + 0.15f * static_cast<float>(l));
-    const float ink = TextLine(x - 0.08f * w, (y - y0) / line_h, 0.7f, H(seed, 8 + l),
-                               footprint / line_h);
+    const float ink =
+        TextLine(x - 0.08f * w, (y - y0) / line_h, 0.7f, H(seed, 8 + l), footprint / line_h);
     c = Mix(c, l == 0 ? Grey(0.05f) : fg * 0.5f, ink);
   }
   c *= 0.9f + 0.2f * Fbm(Vec2f(x, y), seed, 0.3f, footprint, 0.6f, 3);
@@ -183,8 +190,8 @@ float ValueNoise(float x, float y, float z, uint32_t seed) {
   const uint32_t by = static_cast<uint32_t>(iy) * 0xd8163841u;
   const uint32_t bz = static_cast<uint32_t>(iz) * 0xcb1ab31fu;
   for (int k = 0; k < 8; ++k) {
-    v[k] = Unit32(FastMix(bx + ((k & 1) ? 0x8da6b343u : 0u) + by + ((k & 2) ? 0xd8163841u : 0u) + bz +
-                          ((k & 4) ? 0xcb1ab31fu : 0u)));
+    v[k] = Unit32(FastMix(bx + ((k & 1) ? 0x8da6b343u : 0u) + by + ((k & 2) ? 0xd8163841u : 0u) +
+                          bz + ((k & 4) ? 0xcb1ab31fu : 0u)));
   }
   const float x00 = v[0] + (v[1] - v[0]) * sx, x10 = v[2] + (v[3] - v[2]) * sx;
   const float x01 = v[4] + (v[5] - v[4]) * sx, x11 = v[6] + (v[7] - v[6]) * sx;
@@ -353,8 +360,10 @@ Rgb PavingAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
   const uint32_t hs = H(seed + 2, col, row);
   Rgb base(0.62f, 0.6f, 0.56f);
   const uint32_t hb = LowBias(seed + 7);
-  if ((hb & 3u) == 1u) base = Rgb(0.58f, 0.47f, 0.42f);       // reddish pavers
-  else if ((hb & 3u) == 2u) base = Rgb(0.5f, 0.5f, 0.5f);     // grey concrete
+  if ((hb & 3u) == 1u)
+    base = Rgb(0.58f, 0.47f, 0.42f);  // reddish pavers
+  else if ((hb & 3u) == 2u)
+    base = Rgb(0.5f, 0.5f, 0.5f);  // grey concrete
   float shade = 0.82f + 0.32f * Unit32(hs);
   Rgb c = base * shade;
   if (Unit32(LowBias(hs)) < 0.05f) c = Rgb(0.42f, 0.42f, 0.46f) * shade;  // replaced slab
@@ -363,13 +372,16 @@ Rgb PavingAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
   // Joints.
   const float joint = 0.01f;
   const float dj = std::min(std::min(lx, size - lx), std::min(ly, row_h - ly)) - joint;
-  c = Mix(c, Grey(0.18f), 0.8f * Cover(dj, fp) * Detail(0.03f, fp) + 0.25f * (1.f - Detail(0.03f, fp)) * 2.f * joint / size);
+  c = Mix(c, Grey(0.18f),
+          0.8f * Cover(dj, fp) * Detail(0.03f, fp) +
+              0.25f * (1.f - Detail(0.03f, fp)) * 2.f * joint / size);
   // Gum spots and dirt specks.
   const float spot = 0.1f;
   const int32_t gx = FloorI(uv.x() / spot), gy = FloorI(uv.y() / spot);
   const uint32_t hg = H(seed + 5, gx, gy);
   if (Unit32(hg) < 0.04f) {
-    const float ox = (static_cast<float>(gx) + 0.5f) * spot, oy = (static_cast<float>(gy) + 0.5f) * spot;
+    const float ox = (static_cast<float>(gx) + 0.5f) * spot,
+                oy = (static_cast<float>(gy) + 0.5f) * spot;
     const float r = 0.01f + 0.02f * Unit32(LowBias(hg));
     const float d = std::hypot(uv.x() - ox, uv.y() - oy) - r;
     c = Mix(c, Grey(0.25f), 0.7f * Cover(d, fp));
@@ -398,8 +410,8 @@ Rgb RoofAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
 }
 
 Rgb MetalAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
-  static const Rgb kPaints[] = {{0.2f, 0.25f, 0.22f}, {0.45f, 0.46f, 0.47f}, {0.12f, 0.12f, 0.13f},
-                                {0.55f, 0.56f, 0.55f}};
+  static const Rgb kPaints[] = {
+      {0.2f, 0.25f, 0.22f}, {0.45f, 0.46f, 0.47f}, {0.12f, 0.12f, 0.13f}, {0.55f, 0.56f, 0.55f}};
   Rgb c = kPaints[LowBias(seed) % 4u];
   c *= 1.f + 0.2f * Fbm(uv, seed + 1, 0.4f, fp, 0.65f, 5);
   // Stickers and tape on the lower part.
@@ -409,7 +421,8 @@ Rgb MetalAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
     const uint32_t h = H(seed + 2, cy);
     if (Unit32(h) < 0.35f) {
       const float y0 = static_cast<float>(cy) * cell + 0.05f;
-      const float d = RectSdf(uv.x(), uv.y(), -1.f, y0, 1.f, y0 + 0.08f + 0.15f * Unit32(LowBias(h)));
+      const float d =
+          RectSdf(uv.x(), uv.y(), -1.f, y0, 1.f, y0 + 0.08f + 0.15f * Unit32(LowBias(h)));
       c = Mix(c, VividColor(LowBias(h ^ 5u)), Cover(d, fp));
     }
   }
@@ -425,8 +438,8 @@ Rgb SignAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
     case 0: {  // round prohibition sign with a number
       c = Grey(0.92f);
       c = Mix(c, Rgb(0.8f, 0.08f, 0.06f), Cover(0.72f - r, f));
-      const float ink = TextLine((uv.x() + 0.45f) / 0.9f * 2.f, (uv.y() + 0.35f) / 0.7f, 1.f,
-                                 seed + 1, f);
+      const float ink =
+          TextLine((uv.x() + 0.45f) / 0.9f * 2.f, (uv.y() + 0.35f) / 0.7f, 1.f, seed + 1, f);
       c = Mix(c, Grey(0.05f), r < 0.72f ? ink : 0.f);
       break;
     }
@@ -446,8 +459,8 @@ Rgb SignAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
     }
     default: {  // street name plate
       c = (LowBias(seed + 3) & 1u) ? Rgb(0.05f, 0.35f, 0.15f) : Rgb(0.05f, 0.15f, 0.45f);
-      const float ink = TextLine((uv.x() + 0.9f) / 1.8f * 8.f, (uv.y() + 0.35f) / 0.7f, 1.f,
-                                 seed + 2, f * 4.f);
+      const float ink =
+          TextLine((uv.x() + 0.9f) / 1.8f * 8.f, (uv.y() + 0.35f) / 0.7f, 1.f, seed + 2, f * 4.f);
       c = Mix(c, Grey(0.95f), ink);
       break;
     }
@@ -483,7 +496,8 @@ Rgb ClutterAlbedo(const Vec2f& uv, float fp, uint32_t seed) {
   const int32_t cx = FloorI(uv.x() / cell), cy = FloorI(uv.y() / cell);
   const uint32_t h = H(seed + 2, cx, cy);
   if (Unit32(h) < 0.2f) {
-    const float x0 = static_cast<float>(cx) * cell + 0.03f, y0 = static_cast<float>(cy) * cell + 0.03f;
+    const float x0 = static_cast<float>(cx) * cell + 0.03f,
+                y0 = static_cast<float>(cy) * cell + 0.03f;
     const float d = RectSdf(uv.x(), uv.y(), x0, y0, x0 + 0.08f + 0.12f * Unit32(LowBias(h)),
                             y0 + 0.06f + 0.1f * Unit32(LowBias(h + 1)));
     c = Mix(c, VividColor(LowBias(h + 2)), Cover(d, fp));
@@ -512,8 +526,10 @@ FacadeStyle MakeFacadeStyle(uint64_t seed64) {
                                  : (k < 0.88f ? FacadeKind::kPanels : FacadeKind::kGlass));
   switch (s.kind) {
     case FacadeKind::kBrick: {
-      static const Rgb kBricks[] = {{0.55f, 0.25f, 0.17f}, {0.62f, 0.38f, 0.25f},
-                                    {0.72f, 0.62f, 0.45f}, {0.45f, 0.2f, 0.15f},
+      static const Rgb kBricks[] = {{0.55f, 0.25f, 0.17f},
+                                    {0.62f, 0.38f, 0.25f},
+                                    {0.72f, 0.62f, 0.45f},
+                                    {0.45f, 0.2f, 0.15f},
                                     {0.5f, 0.45f, 0.42f}};
       s.wall = kBricks[H(seed, 1) % 5u];
       s.wall2 = s.wall * (0.7f + 0.2f * u(2));
@@ -539,7 +555,8 @@ FacadeStyle MakeFacadeStyle(uint64_t seed64) {
       break;
     }
   }
-  s.frame = u(4) < 0.6f ? Grey(0.85f + 0.1f * u(5)) : (u(6) < 0.5f ? Grey(0.2f) : Rgb(0.35f, 0.22f, 0.12f));
+  s.frame = u(4) < 0.6f ? Grey(0.85f + 0.1f * u(5))
+                        : (u(6) < 0.5f ? Grey(0.2f) : Rgb(0.35f, 0.22f, 0.12f));
   s.floor_height = 2.9f + 0.7f * u(7);
   s.ground_floor_height = 3.6f + 1.0f * u(8);
   s.window_pitch = 1.9f + 1.6f * u(9);
@@ -564,11 +581,14 @@ Rgb WindowGlass(float lx, float ly, float w, float h, uint32_t hw, float fp) {
   const float refl = 0.12f + 0.35f * Unit32(LowBias(hw + 1));
   Rgb c = Rgb(0.6f, 0.7f, 0.8f) * refl;
   // Diagonal reflection streak.
-  c *= 0.8f + 0.4f * Clamp01(std::sin((lx + ly * 0.6f) * 2.2f + Unit32(LowBias(hw + 2)) * 6.f) * 0.5f + 0.5f);
+  c *= 0.8f +
+       0.4f *
+           Clamp01(std::sin((lx + ly * 0.6f) * 2.2f + Unit32(LowBias(hw + 2)) * 6.f) * 0.5f + 0.5f);
   if (kind < 0.25f) {  // curtains from the sides
     const float cw = w * (0.15f + 0.3f * Unit32(LowBias(hw + 3)));
     const float d = std::min(lx - cw, w - cw - lx);
-    const Rgb curtain = HsvToRgb(Unit32(LowBias(hw + 4)), 0.3f, 0.55f + 0.35f * Unit32(LowBias(hw + 5)));
+    const Rgb curtain =
+        HsvToRgb(Unit32(LowBias(hw + 4)), 0.3f, 0.55f + 0.35f * Unit32(LowBias(hw + 5)));
     c = Mix(c, curtain, Cover(d, fp));
   } else if (kind < 0.4f) {  // blind pulled down part way
     const float down = h * (0.2f + 0.7f * Unit32(LowBias(hw + 6)));
@@ -578,13 +598,15 @@ Rgb WindowGlass(float lx, float ly, float w, float h, uint32_t hw, float fp) {
   } else if (kind < 0.5f) {  // lit room with a lamp and furniture silhouettes
     c = Rgb(0.85f, 0.72f, 0.45f) * (0.7f + 0.3f * Unit32(LowBias(hw + 8)));
     const float fx = w * Unit32(LowBias(hw + 9));
-    c = Mix(c, Rgb(0.25f, 0.18f, 0.1f), Cover(RectSdf(lx, ly, fx - 0.2f, 0.f, fx + 0.25f, h * 0.45f), fp));
+    c = Mix(c, Rgb(0.25f, 0.18f, 0.1f),
+            Cover(RectSdf(lx, ly, fx - 0.2f, 0.f, fx + 0.25f, h * 0.45f), fp));
   } else if (kind < 0.55f) {  // plant on the sill
     const float d = std::hypot(lx - w * 0.5f, (ly - 0.15f) * 1.4f) - 0.22f;
     c = Mix(c, Rgb(0.1f, 0.3f, 0.08f), Cover(d, fp));
   } else if (kind < 0.6f) {  // poster / sticker in the window
     const float x0 = w * 0.2f, y0 = h * 0.3f;
-    c = Mix(c, VividColor(LowBias(hw + 10)), Cover(RectSdf(lx, ly, x0, y0, x0 + w * 0.4f, y0 + h * 0.35f), fp));
+    c = Mix(c, VividColor(LowBias(hw + 10)),
+            Cover(RectSdf(lx, ly, x0, y0, x0 + w * 0.4f, y0 + h * 0.35f), fp));
   }
   // Cross bar in some windows.
   if ((hw >> 29) == 1u) {
@@ -609,7 +631,8 @@ Rgb WallBase(const FacadeStyle& s, float u, float v, float fp) {
       if ((hb >> 28) == 0u) brick *= 0.6f;  // burnt brick
       const Rgb mean = Mix(s.wall, s.wall2, 0.5f);
       c = Mix(mean, brick, w);
-      const float mortar = std::min(std::min(lx, s.brick_length - lx), std::min(ly, s.brick_height - ly)) - 0.006f;
+      const float mortar =
+          std::min(std::min(lx, s.brick_length - lx), std::min(ly, s.brick_height - ly)) - 0.006f;
       c = Mix(c, Grey(0.7f), 0.75f * Cover(mortar, fp) * w + 0.12f * (1.f - w));
       break;
     }
@@ -630,7 +653,8 @@ Rgb WallBase(const FacadeStyle& s, float u, float v, float fp) {
       const uint32_t hp = H(s.seed, col, row, 6);
       c = Mix(s.wall, s.wall2, Unit32(hp));
       c *= 1.f + 0.15f * Fbm(Vec2f(u, v), s.seed + 4, 0.6f, fp, 0.7f, 5);
-      const float joint = std::min(std::min(lx, s.panel_width - lx), std::min(ly, ph - ly)) - 0.012f;
+      const float joint =
+          std::min(std::min(lx, s.panel_width - lx), std::min(ly, ph - ly)) - 0.012f;
       c = Mix(c, Grey(0.15f), 0.8f * Cover(joint, fp));
       // Rust streaks below joints.
       const float streak = ValueNoise(u * 6.f, v * 0.4f, s.seed + 5);
@@ -685,9 +709,9 @@ Rgb FacadeAlbedo(const FacadeStyle& s, float u, float v, float width, float fp) 
       const float d = RectSdf(lx, ly, x0, y0, x1, y1);
       const float frame_w = 0.07f;
       if (d < frame_w + fp) {
-        const Rgb glass_c = WindowGlass(lx - x0 - frame_w, ly - y0 - frame_w,
-                                        s.window_width - 2.f * frame_w,
-                                        s.window_height - 2.f * frame_w, hw, fp);
+        const Rgb glass_c =
+            WindowGlass(lx - x0 - frame_w, ly - y0 - frame_w, s.window_width - 2.f * frame_w,
+                        s.window_height - 2.f * frame_w, hw, fp);
         Rgb w = Mix(s.frame, glass_c, Cover(d + frame_w, fp));
         c = Mix(c, w, Cover(d, fp));
       }
@@ -713,7 +737,8 @@ Rgb FacadeAlbedo(const FacadeStyle& s, float u, float v, float width, float fp) 
     const bool is_shop = s.shops && (hs & 7u) != 0u && u > 0.5f && u < width - 0.5f;
     if (is_shop) {
       const float sign_y0 = gf - 1.05f, sign_y1 = gf - 0.3f;
-      const Rgb sign_bg = (hs >> 20) & 1u ? VividColor(LowBias(hs)) : Grey(0.1f + 0.8f * Unit32(LowBias(hs + 1)));
+      const Rgb sign_bg =
+          (hs >> 20) & 1u ? VividColor(LowBias(hs)) : Grey(0.1f + 0.8f * Unit32(LowBias(hs + 1)));
       const float sign_d = RectSdf(lx, v, 0.15f, sign_y0, s.shop_length - 0.15f, sign_y1);
       if (sign_d < fp) {
         Rgb sc = sign_bg;
@@ -737,9 +762,11 @@ Rgb FacadeAlbedo(const FacadeStyle& s, float u, float v, float width, float fp) 
         const float item_d = RectSdf(lx - static_cast<float>(item) * item_w, ly, 0.02f, 0.04f,
                                      item_w - 0.02f, 0.08f + 0.3f * Unit32(LowBias(hi + 1)));
         Rgb disp = Mix(Grey(0.12f), goods, Cover(item_d, fp) * ((hi & 3u) != 0u ? 1.f : 0.f));
-        disp = Mix(disp, Grey(0.55f), 0.25f * Clamp01(std::sin(lx * 1.3f + v * 0.8f) * 0.5f + 0.5f));
+        disp =
+            Mix(disp, Grey(0.55f), 0.25f * Clamp01(std::sin(lx * 1.3f + v * 0.8f) * 0.5f + 0.5f));
         const float door_d = RectSdf(lx, v, door_x0, 0.f, door_x0 + 1.1f, sign_y0 - 0.2f);
-        disp = Mix(disp, Rgb(0.2f, 0.15f, 0.1f) * 0.8f, Cover(door_d, fp) * ((hs >> 12) & 1u ? 1.f : 0.3f));
+        disp = Mix(disp, Rgb(0.2f, 0.15f, 0.1f) * 0.8f,
+                   Cover(door_d, fp) * ((hs >> 12) & 1u ? 1.f : 0.3f));
         Rgb framed = Mix(Grey(0.2f), disp, Cover(win_d + 0.05f, fp));
         c = Mix(c, framed, Cover(win_d, fp));
       }
@@ -748,23 +775,27 @@ Rgb FacadeAlbedo(const FacadeStyle& s, float u, float v, float width, float fp) 
       const float door_x0 = 0.8f + (s.shop_length - 2.2f) * Unit32(LowBias(hs + 5));
       if ((hs & 1u) && u > 0.5f && u < width - 1.6f) {
         const float door_d = RectSdf(lx, v, door_x0, 0.f, door_x0 + 1.2f, 2.3f);
-        const Rgb door_c = (hs & 2u) ? Rgb(0.3f, 0.18f, 0.1f) : Grey(0.2f + 0.5f * Unit32(LowBias(hs + 6)));
+        const Rgb door_c =
+            (hs & 2u) ? Rgb(0.3f, 0.18f, 0.1f) : Grey(0.2f + 0.5f * Unit32(LowBias(hs + 6)));
         Rgb d = door_c * (1.f + 0.15f * Fbm(Vec2f(lx, v), s.seed + 13, 0.4f, fp, 0.6f, 4));
         d = Mix(d, Grey(0.75f), Cover(std::hypot(lx - door_x0 - 1.f, v - 1.05f) - 0.04f, fp));
         c = Mix(c, d, Cover(door_d, fp));
       }
       if (((hs >> 8) & 3u) == 1u) {
         const float px0 = 0.3f + 2.f * Unit32(LowBias(hs + 7));
-        const float pw = 0.6f + 0.5f * Unit32(LowBias(hs + 8)), ph = 0.85f + 0.3f * Unit32(LowBias(hs + 9));
+        const float pw = 0.6f + 0.5f * Unit32(LowBias(hs + 8)),
+                    ph = 0.85f + 0.3f * Unit32(LowBias(hs + 9));
         const float pd = RectSdf(lx, v, px0, 1.f, px0 + pw, 1.f + ph);
-        if (pd < fp) c = Mix(c, Poster(lx - px0, v - 1.f, pw, ph, LowBias(hs + 10), fp), Cover(pd, fp));
+        if (pd < fp)
+          c = Mix(c, Poster(lx - px0, v - 1.f, pw, ph, LowBias(hs + 10), fp), Cover(pd, fp));
       }
     }
     if (s.graffiti > 0.f && v < 2.5f) {
       const float gate = ValueNoise(u * 0.25f, 0.f, s.seed + 14);
       if (gate < s.graffiti) {
         Rgb gc = Rgb::Zero();
-        const float cov = Graffiti(u, v, fp, s.seed + 15 + static_cast<uint32_t>(FloorI(u / 4.f)), &gc);
+        const float cov =
+            Graffiti(u, v, fp, s.seed + 15 + static_cast<uint32_t>(FloorI(u / 4.f)), &gc);
         c = Mix(c, gc, cov * Clamp01((s.graffiti - gate) * 10.f));
       }
     }
@@ -803,10 +834,14 @@ Rgb SkyColor(const Vec3f& dir, const Vec3f& sun, uint32_t seed) {
 
 const char* ToString(ObjectClass c) {
   switch (c) {
-    case ObjectClass::kCar: return "car";
-    case ObjectClass::kBus: return "bus";
-    case ObjectClass::kMotorcycle: return "motorcycle";
-    case ObjectClass::kPedestrian: return "pedestrian";
+    case ObjectClass::kCar:
+      return "car";
+    case ObjectClass::kBus:
+      return "bus";
+    case ObjectClass::kMotorcycle:
+      return "motorcycle";
+    case ObjectClass::kPedestrian:
+      return "pedestrian";
   }
   return "?";
 }
@@ -820,14 +855,16 @@ float Wheel(const ObjectAppearance& a, const Vec3f& p, float ax, float fp, Rgb* 
   const float r = std::hypot(dx, dz);
   const float R = a.wheel_radius;
   if (r > R * 1.04f) return 0.f;
-  Rgb c = Grey(0.05f) * (1.f + 0.3f * Fbm(Vec2f(r * 20.f, std::atan2(dz, dx) * 3.f), a.seed + 1, 1.f, fp * 20.f, 0.6f, 3));
+  Rgb c = Grey(0.05f) * (1.f + 0.3f * Fbm(Vec2f(r * 20.f, std::atan2(dz, dx) * 3.f), a.seed + 1,
+                                          1.f, fp * 20.f, 0.6f, 3));
   const float outer = std::abs(p.y()) > 0.5f * a.dims.y() - 0.12f * a.dims.y() ? 1.f : 0.f;
   if (r < 0.62f * R && outer > 0.f) {
     const float ang = std::atan2(dz, dx);
     const int spokes = 5 + static_cast<int>(a.seed % 4u);
     const float sp = std::abs(std::sin(ang * static_cast<float>(spokes) * 0.5f));
     Rgb rim = Grey(0.68f);
-    if (r > 0.18f * R && r < 0.55f * R) rim = Mix(rim, Grey(0.12f), Cover(0.55f - sp, 2.f * fp / std::max(r, 0.05f)));
+    if (r > 0.18f * R && r < 0.55f * R)
+      rim = Mix(rim, Grey(0.12f), Cover(0.55f - sp, 2.f * fp / std::max(r, 0.05f)));
     rim = Mix(rim, Grey(0.3f), Cover(r - 0.06f * R, fp));
     c = Mix(c, rim, Cover(r - 0.62f * R, fp));
   }
@@ -847,18 +884,21 @@ Rgb CarAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
   const float L = a.dims.x(), W = a.dims.y(), Hh = a.dims.z();
   Rgb wheel;
   if (p.z() < a.wheel_z + a.wheel_radius * 1.05f && std::abs(n.y()) > 0.2f) {
-    if (Wheel(a, p, a.axle_front_x, fp, &wheel) > 0.f || Wheel(a, p, a.axle_rear_x, fp, &wheel) > 0.f)
+    if (Wheel(a, p, a.axle_front_x, fp, &wheel) > 0.f ||
+        Wheel(a, p, a.axle_rear_x, fp, &wheel) > 0.f)
       return wheel;
   }
   if (p.z() < a.clearance_z + 0.04f) return Grey(0.08f);
   Rgb paint = a.paint * (1.f + 0.05f * Fbm(p, a.seed + 2, 1.f, fp, 0.6f, 3));
   // Dirt towards the bottom.
   const float zg = p.z() + 0.5f * Hh;
-  paint = Mix(paint, Rgb(0.3f, 0.27f, 0.22f), 0.35f * Clamp01(1.f - zg / 0.45f) *
-                                                   (0.5f + 0.5f * ValueNoise(p.x() * 3.f, p.z() * 6.f, a.seed + 3)));
+  paint = Mix(paint, Rgb(0.3f, 0.27f, 0.22f),
+              0.35f * Clamp01(1.f - zg / 0.45f) *
+                  (0.5f + 0.5f * ValueNoise(p.x() * 3.f, p.z() * 6.f, a.seed + 3)));
   // Greenhouse: glass above the beltline except the roof top.
   if (p.z() > a.belt_z + 0.03f && !(n.z() > 0.75f && p.z() > 0.5f * Hh - 0.12f)) {
-    Rgb glass = Rgb(0.05f, 0.06f, 0.08f) + Rgb(0.45f, 0.5f, 0.55f) * (0.06f + 0.22f * Clamp01(n.z() + 0.2f));
+    Rgb glass = Rgb(0.05f, 0.06f, 0.08f) +
+                Rgb(0.45f, 0.5f, 0.55f) * (0.06f + 0.22f * Clamp01(n.z() + 0.2f));
     glass *= 0.8f + 0.4f * ValueNoise(p.x() * 1.5f + p.z(), p.y() * 1.5f, a.seed + 4);
     // Pillars on the sides (B pillar in the middle of the greenhouse).
     if (std::abs(n.y()) > 0.5f) {
@@ -877,9 +917,12 @@ Rgb CarAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
     const float light = RectSdf(ay, p.z(), 0.5f * W - 0.45f, band_lo, 0.5f * W - 0.08f, band_hi);
     c = Mix(c, Rgb(0.93f, 0.93f, 0.86f), Cover(light, fp));
     c = Mix(c, Grey(0.2f), Cover(std::abs(light + 0.03f) - 0.01f, fp) * Cover(light, fp));
-    const float grille = RectSdf(ay, p.z(), 0.f, band_lo - 0.05f, 0.5f * W - 0.55f, band_hi - 0.04f);
+    const float grille =
+        RectSdf(ay, p.z(), 0.f, band_lo - 0.05f, 0.5f * W - 0.55f, band_hi - 0.04f);
     Rgb g = Grey(0.07f);
-    g = Mix(g, Grey(0.35f), Cover(std::abs(std::fmod(p.z() + 5.f, 0.045f) - 0.0225f) - 0.006f, fp) * Detail(0.04f, fp));
+    g = Mix(
+        g, Grey(0.35f),
+        Cover(std::abs(std::fmod(p.z() + 5.f, 0.045f) - 0.0225f) - 0.006f, fp) * Detail(0.04f, fp));
     c = Mix(c, g, Cover(grille, fp));
     const float pz0 = -0.5f * Hh + 0.3f;
     const float plate = RectSdf(p.y(), p.z(), -0.26f, pz0, 0.26f, pz0 + 0.11f);
@@ -887,7 +930,8 @@ Rgb CarAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
   } else if (n.x() < -0.45f && p.x() < -0.5f * L + 0.5f) {
     const float light = RectSdf(ay, p.z(), 0.5f * W - 0.4f, band_lo, 0.5f * W - 0.06f, band_hi);
     c = Mix(c, Rgb(0.75f, 0.06f, 0.05f), Cover(light, fp));
-    c = Mix(c, Rgb(0.95f, 0.6f, 0.2f), Cover(RectSdf(ay, p.z(), 0.5f * W - 0.4f, band_lo, 0.5f * W - 0.3f, band_hi), fp));
+    c = Mix(c, Rgb(0.95f, 0.6f, 0.2f),
+            Cover(RectSdf(ay, p.z(), 0.5f * W - 0.4f, band_lo, 0.5f * W - 0.3f, band_hi), fp));
     const float pz0 = a.belt_z - 0.45f;
     const float plate = RectSdf(p.y(), p.z(), -0.26f, pz0, 0.26f, pz0 + 0.11f);
     if (plate < fp) c = Mix(c, Plate(p.y() + 0.26f, p.z() - pz0, fp, a.seed + 6), Cover(plate, fp));
@@ -897,7 +941,9 @@ Rgb CarAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
     const float x_b = 0.5f * (a.axle_front_x + a.axle_rear_x) + 0.08f * L;
     const float x_c = a.axle_rear_x + a.wheel_radius + 0.1f;
     if (p.z() > a.clearance_z + 0.1f) {
-      const float seam = std::min(std::min(std::abs(p.x() - x_a), std::abs(p.x() - x_b)), std::abs(p.x() - x_c)) - 0.006f;
+      const float seam =
+          std::min(std::min(std::abs(p.x() - x_a), std::abs(p.x() - x_b)), std::abs(p.x() - x_c)) -
+          0.006f;
       c = Mix(c, paint * 0.35f, Cover(seam, fp));
       const float hz = a.belt_z - 0.1f;
       const float h1 = RectSdf(p.x(), p.z(), x_b - 0.28f, hz - 0.02f, x_b - 0.12f, hz + 0.02f);
@@ -914,11 +960,13 @@ Rgb BusAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
   const float L = a.dims.x(), W = a.dims.y(), Hh = a.dims.z();
   Rgb wheel;
   if (p.z() < a.wheel_z + a.wheel_radius * 1.05f && std::abs(n.y()) > 0.2f) {
-    if (Wheel(a, p, a.axle_front_x, fp, &wheel) > 0.f || Wheel(a, p, a.axle_rear_x, fp, &wheel) > 0.f)
+    if (Wheel(a, p, a.axle_front_x, fp, &wheel) > 0.f ||
+        Wheel(a, p, a.axle_rear_x, fp, &wheel) > 0.f)
       return wheel;
   }
   if (p.z() < a.clearance_z + 0.04f) return Grey(0.08f);
-  if (n.z() > 0.7f && p.z() > 0.5f * Hh - 0.2f) return Grey(0.75f) * (1.f + 0.1f * Fbm(p, a.seed, 1.f, fp, 0.6f, 3));
+  if (n.z() > 0.7f && p.z() > 0.5f * Hh - 0.2f)
+    return Grey(0.75f) * (1.f + 0.1f * Fbm(p, a.seed, 1.f, fp, 0.6f, 3));
   Rgb c = a.paint * (1.f + 0.05f * Fbm(p, a.seed + 2, 1.f, fp, 0.6f, 3));
   // Livery stripe under the windows.
   c = Mix(c, a.paint2, Cover(std::abs(p.z() - (a.window_z0 - 0.3f)) - 0.1f, fp));
@@ -931,34 +979,42 @@ Rgb BusAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
       const int32_t pane = FloorI((p.x() + 0.5f * L) / pitch);
       const float lx = p.x() + 0.5f * L - static_cast<float>(pane) * pitch;
       Rgb g = WindowGlass(lx, p.z() - a.window_z0, pitch, a.window_z1 - a.window_z0,
-                          H(a.seed, pane, p.y() > 0.f ? 1 : 0, 21), fp) * 0.6f;
+                          H(a.seed, pane, p.y() > 0.f ? 1 : 0, 21), fp) *
+              0.6f;
       g = Mix(g, Grey(0.05f), Cover(std::min(lx, pitch - lx) - 0.06f, fp));
       c = Mix(c, g, Cover(std::min(p.z() - a.window_z0, a.window_z1 - p.z()) * -1.f, fp));
     } else if (p.z() < a.window_z0 - 0.45f && p.z() > a.clearance_z + 0.25f &&
                (LowBias(a.seed + 4) & 1u)) {
       // Advert panel between the axles.
-      const float x0 = a.axle_rear_x + a.wheel_radius + 0.3f, x1 = a.axle_front_x - a.wheel_radius - 1.2f;
+      const float x0 = a.axle_rear_x + a.wheel_radius + 0.3f,
+                  x1 = a.axle_front_x - a.wheel_radius - 1.2f;
       const float z0 = a.clearance_z + 0.25f, z1 = a.window_z0 - 0.45f;
-      if (x1 > x0 && p.x() > x0 && p.x() < x1) c = Poster(p.x() - x0, p.z() - z0, x1 - x0, z1 - z0, a.seed + 5 + (p.y() > 0.f), fp);
+      if (x1 > x0 && p.x() > x0 && p.x() < x1)
+        c = Poster(p.x() - x0, p.z() - z0, x1 - x0, z1 - z0, a.seed + 5 + (p.y() > 0.f), fp);
     }
     // Doors on the right side (y < 0): front door and middle door.
     if (p.y() < 0.f) {
-      const float d1 = RectSdf(p.x(), p.z(), 0.5f * L - 2.3f, a.clearance_z + 0.05f, 0.5f * L - 1.2f, a.window_z1);
+      const float d1 = RectSdf(p.x(), p.z(), 0.5f * L - 2.3f, a.clearance_z + 0.05f,
+                               0.5f * L - 1.2f, a.window_z1);
       const float mid = 0.5f * (a.axle_front_x + a.axle_rear_x);
-      const float d2 = RectSdf(p.x(), p.z(), mid - 0.6f, a.clearance_z + 0.05f, mid + 0.6f, a.window_z1);
+      const float d2 =
+          RectSdf(p.x(), p.z(), mid - 0.6f, a.clearance_z + 0.05f, mid + 0.6f, a.window_z1);
       const float d = std::min(d1, d2);
-      Rgb door = Rgb(0.1f, 0.12f, 0.14f) + Grey(0.15f) * ValueNoise(p.x() * 2.f, p.z() * 2.f, a.seed + 6);
+      Rgb door =
+          Rgb(0.1f, 0.12f, 0.14f) + Grey(0.15f) * ValueNoise(p.x() * 2.f, p.z() * 2.f, a.seed + 6);
       door = Mix(door, Grey(0.6f), Cover(std::abs(d + 0.05f) - 0.015f, fp));
       c = Mix(c, door, Cover(d, fp));
     }
   } else if (front) {
     if (p.z() > a.window_z0 - 0.5f) {
-      Rgb g = Rgb(0.08f, 0.1f, 0.12f) + Grey(0.2f) * ValueNoise(p.y() * 1.5f, p.z() * 1.5f, a.seed + 7);
+      Rgb g =
+          Rgb(0.08f, 0.1f, 0.12f) + Grey(0.2f) * ValueNoise(p.y() * 1.5f, p.z() * 1.5f, a.seed + 7);
       // Destination display.
       const float top = 0.5f * Hh - 0.12f;
       const float disp = RectSdf(p.y(), p.z(), -0.5f * W + 0.3f, top - 0.28f, 0.5f * W - 0.3f, top);
       if (disp < fp) {
-        const float ink = TextLine(0.5f * W - 0.4f - p.y(), (p.z() - top + 0.25f) / 0.22f, 0.14f, a.seed + 8, fp / 0.22f);
+        const float ink = TextLine(0.5f * W - 0.4f - p.y(), (p.z() - top + 0.25f) / 0.22f, 0.14f,
+                                   a.seed + 8, fp / 0.22f);
         g = Mix(g, Mix(Grey(0.03f), Rgb(1.f, 0.6f, 0.1f), ink), Cover(disp, fp));
       }
       c = Mix(c, g, Cover(std::abs(p.y()) - (0.5f * W - 0.1f), fp));
@@ -968,7 +1024,8 @@ Rgb BusAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
       const float light = RectSdf(ay, p.z(), 0.5f * W - 0.5f, z0, 0.5f * W - 0.12f, z0 + 0.18f);
       c = Mix(c, Rgb(0.93f, 0.93f, 0.86f), Cover(light, fp));
       const float plate = RectSdf(p.y(), p.z(), -0.26f, z0, 0.26f, z0 + 0.11f);
-      if (plate < fp) c = Mix(c, Plate(0.26f - p.y(), p.z() - z0, fp, a.seed + 9), Cover(plate, fp));
+      if (plate < fp)
+        c = Mix(c, Plate(0.26f - p.y(), p.z() - z0, fp, a.seed + 9), Cover(plate, fp));
     }
   } else if (back) {
     const float ay = std::abs(p.y());
@@ -978,8 +1035,12 @@ Rgb BusAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float f
     if (p.z() > a.window_z0) {
       c = Mix(c, Rgb(0.08f, 0.1f, 0.12f), Cover(ay - (0.5f * W - 0.25f), fp));
     } else if (p.z() > a.clearance_z + 0.7f && (LowBias(a.seed + 10) & 1u)) {
-      c = Mix(c, Poster(p.y() + 0.5f * W - 0.3f, p.z() - a.clearance_z - 0.7f, W - 0.6f, 0.9f, a.seed + 11, fp),
-              Cover(RectSdf(p.y(), p.z(), -0.5f * W + 0.3f, a.clearance_z + 0.7f, 0.5f * W - 0.3f, a.clearance_z + 1.6f), fp));
+      c = Mix(c,
+              Poster(p.y() + 0.5f * W - 0.3f, p.z() - a.clearance_z - 0.7f, W - 0.6f, 0.9f,
+                     a.seed + 11, fp),
+              Cover(RectSdf(p.y(), p.z(), -0.5f * W + 0.3f, a.clearance_z + 0.7f, 0.5f * W - 0.3f,
+                            a.clearance_z + 1.6f),
+                    fp));
     }
   }
   return c;
@@ -989,7 +1050,8 @@ Rgb MotorcycleAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, 
   const float L = a.dims.x(), Hh = a.dims.z();
   Rgb wheel;
   if (std::abs(p.y()) < 0.15f) {
-    if (Wheel(a, p, a.axle_front_x, fp, &wheel) > 0.f || Wheel(a, p, a.axle_rear_x, fp, &wheel) > 0.f)
+    if (Wheel(a, p, a.axle_front_x, fp, &wheel) > 0.f ||
+        Wheel(a, p, a.axle_rear_x, fp, &wheel) > 0.f)
       return wheel;
   }
   const float zg = p.z() + 0.5f * Hh;
@@ -1005,7 +1067,8 @@ Rgb MotorcycleAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, 
   }
   if (zg < 0.58f * Hh && zg > 0.22f * Hh && std::abs(p.x()) < 0.22f * L) {
     Rgb m = Grey(0.45f) * (1.f + 0.3f * Fbm(p, a.seed + 4, 0.15f, fp, 0.7f, 4));
-    m = Mix(m, Grey(0.15f), Cover(std::abs(std::fmod(zg + 10.f, 0.05f) - 0.025f) - 0.008f, fp) * Detail(0.04f, fp));
+    m = Mix(m, Grey(0.15f),
+            Cover(std::abs(std::fmod(zg + 10.f, 0.05f) - 0.025f) - 0.008f, fp) * Detail(0.04f, fp));
     return m;
   }
   if (zg > 0.85f * Hh && p.x() > 0.25f * L) {
@@ -1022,7 +1085,7 @@ Rgb PedestrianAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, 
   const float zg = (p.z() + 0.5f * Hh) / Hh;  // 0 at the soles, 1 at the top of the head
   const float cloth = 1.f + 0.15f * Fbm(p, a.seed + 1, 0.12f, fp, 0.7f, 4);
   if (zg < 0.055f) return Grey(0.08f + 0.5f * Unit32(LowBias(a.seed + 2))) * cloth;  // shoes
-  if (zg < 0.48f) return a.paint2 * cloth;                                            // trousers
+  if (zg < 0.48f) return a.paint2 * cloth;                                           // trousers
   if (zg > 0.845f) {
     // Head: hair on top and at the back, a face in front.
     const bool hair = zg > 0.95f || (p.x() < -0.02f && zg > 0.87f) || (n.x() < -0.3f && zg > 0.86f);
@@ -1031,9 +1094,12 @@ Rgb PedestrianAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, 
     // Eyes and mouth as dark spots on the front.
     if (n.x() > 0.5f) {
       const float ez = 0.915f * Hh - 0.5f * Hh;
-      const float e = std::min(std::hypot(p.y() - 0.032f, p.z() - ez), std::hypot(p.y() + 0.032f, p.z() - ez)) - 0.012f;
+      const float e =
+          std::min(std::hypot(p.y() - 0.032f, p.z() - ez), std::hypot(p.y() + 0.032f, p.z() - ez)) -
+          0.012f;
       face = Mix(face, Grey(0.1f), Cover(e, fp));
-      face = Mix(face, Rgb(0.5f, 0.25f, 0.22f), Cover(RectSdf(p.y(), p.z(), -0.025f, ez - 0.075f, 0.025f, ez - 0.062f), fp));
+      face = Mix(face, Rgb(0.5f, 0.25f, 0.22f),
+                 Cover(RectSdf(p.y(), p.z(), -0.025f, ez - 0.075f, 0.025f, ez - 0.062f), fp));
     }
     return face;
   }
@@ -1050,7 +1116,8 @@ Rgb PedestrianAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, 
     c = Mix(c, VividColor(LowBias(a.seed + 4)), Cover(logo, fp) * ((a.seed & 1u) ? 1.f : 0.f));
   }
   // Backpack straps.
-  if ((a.seed & 6u) == 2u && n.x() < -0.3f) c = Mix(c, Grey(0.1f), Cover(std::abs(std::abs(p.y()) - 0.07f) - 0.02f, fp));
+  if ((a.seed & 6u) == 2u && n.x() < -0.3f)
+    c = Mix(c, Grey(0.1f), Cover(std::abs(std::abs(p.y()) - 0.07f) - 0.02f, fp));
   return c;
 }
 
@@ -1058,10 +1125,14 @@ Rgb PedestrianAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, 
 
 Rgb ObjectAlbedo(const ObjectAppearance& a, const Vec3f& p, const Vec3f& n, float fp) {
   switch (a.cls) {
-    case ObjectClass::kCar: return CarAlbedo(a, p, n, fp);
-    case ObjectClass::kBus: return BusAlbedo(a, p, n, fp);
-    case ObjectClass::kMotorcycle: return MotorcycleAlbedo(a, p, n, fp);
-    case ObjectClass::kPedestrian: return PedestrianAlbedo(a, p, n, fp);
+    case ObjectClass::kCar:
+      return CarAlbedo(a, p, n, fp);
+    case ObjectClass::kBus:
+      return BusAlbedo(a, p, n, fp);
+    case ObjectClass::kMotorcycle:
+      return MotorcycleAlbedo(a, p, n, fp);
+    case ObjectClass::kPedestrian:
+      return PedestrianAlbedo(a, p, n, fp);
   }
   return Grey(0.5f);
 }

@@ -135,9 +135,9 @@ struct ObjectAppearance {
   Rgb paint2{0.9f, 0.9f, 0.9f};  ///< second colour (livery, trousers, tank)
   Rgb skin{0.8f, 0.6f, 0.5f};
   Rgb hair{0.2f, 0.12f, 0.05f};
-  float belt_z = 0.0f;        ///< car: beltline height (object frame)
-  float window_z0 = 0.0f;     ///< bus: window band bottom
-  float window_z1 = 0.0f;     ///< bus: window band top
+  float belt_z = 0.0f;     ///< car: beltline height (object frame)
+  float window_z0 = 0.0f;  ///< bus: window band bottom
+  float window_z1 = 0.0f;  ///< bus: window band top
   float wheel_radius = 0.3f;
   float axle_front_x = 1.4f;  ///< wheel centres (x), object frame
   float axle_rear_x = -1.4f;

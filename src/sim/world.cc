@@ -16,7 +16,8 @@ constexpr float kPi = std::numbers::pi_v<float>;
 
 class MeshBuilder {
  public:
-  MeshBuilder(StaticMesh* mesh, std::vector<Surface>* surfaces) : mesh_(mesh), surfaces_(surfaces) {}
+  MeshBuilder(StaticMesh* mesh, std::vector<Surface>* surfaces)
+      : mesh_(mesh), surfaces_(surfaces) {}
 
   uint32_t AddSurface(const Surface& s) {
     surfaces_->push_back(s);
@@ -46,10 +47,14 @@ class MeshBuilder {
   /// Vertical wall from (x0, y0) to (x1, y1), z in [z0, z1], facing to the right of the
   /// direction 0→1 (seen from above).
   void Wall(const Vector2d& p0, const Vector2d& p1, double z0, double z1, uint32_t surface) {
-    const Vector3f a(static_cast<float>(p0.x()), static_cast<float>(p0.y()), static_cast<float>(z0));
-    const Vector3f b(static_cast<float>(p1.x()), static_cast<float>(p1.y()), static_cast<float>(z0));
-    const Vector3f c(static_cast<float>(p1.x()), static_cast<float>(p1.y()), static_cast<float>(z1));
-    const Vector3f d(static_cast<float>(p0.x()), static_cast<float>(p0.y()), static_cast<float>(z1));
+    const Vector3f a(static_cast<float>(p0.x()), static_cast<float>(p0.y()),
+                     static_cast<float>(z0));
+    const Vector3f b(static_cast<float>(p1.x()), static_cast<float>(p1.y()),
+                     static_cast<float>(z0));
+    const Vector3f c(static_cast<float>(p1.x()), static_cast<float>(p1.y()),
+                     static_cast<float>(z1));
+    const Vector3f d(static_cast<float>(p0.x()), static_cast<float>(p0.y()),
+                     static_cast<float>(z1));
     // (b − a) × (d − a) points to the right of a→b: the outside.
     Quad(a, b, c, d, surface);
   }
@@ -91,7 +96,8 @@ class MeshBuilder {
     uint32_t prev = 0;
     for (int k = 0; k <= segments; ++k) {
       const float a = 2.f * kPi * static_cast<float>(k) / static_cast<float>(segments);
-      const uint32_t v = Vertex(base + Vector3f(radius * std::cos(a), radius * std::sin(a), height), up);
+      const uint32_t v =
+          Vertex(base + Vector3f(radius * std::cos(a), radius * std::sin(a), height), up);
       if (k > 0) Triangle(centre, prev, v, cap);
       prev = v;
     }
@@ -107,9 +113,9 @@ class MeshBuilder {
                                {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
                                {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
     for (const auto& b : base) v.push_back(Vector3f(b[0], b[1], b[2]).normalized());
-    f = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-         {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-         {3, 8, 9},  {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+    f = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+         {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+         {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
     for (int l = 0; l < levels; ++l) {
       std::vector<std::array<uint32_t, 3>> nf;
       std::vector<std::pair<uint64_t, uint32_t>> cache;
@@ -135,7 +141,8 @@ class MeshBuilder {
     std::vector<Vector3f> p(v.size());
     for (size_t k = 0; k < v.size(); ++k) {
       const float n = ValueNoise(v[k].x() * 1.7f, v[k].y() * 1.7f, v[k].z() * 1.7f, seed) - 0.5f;
-      const float n2 = ValueNoise(v[k].x() * 4.1f, v[k].y() * 4.1f, v[k].z() * 4.1f, seed + 1) - 0.5f;
+      const float n2 =
+          ValueNoise(v[k].x() * 4.1f, v[k].y() * 4.1f, v[k].z() * 4.1f, seed + 1) - 0.5f;
       const float r = 1.f + bumpiness * (1.2f * n + 0.5f * n2);
       p[k] = centre + (v[k] * r).cwiseProduct(radii);
     }
@@ -184,7 +191,8 @@ World::World(const CityOptions& options, uint64_t seed) : options_(options) {
   mesh_.shading.resize(mesh_.triangles.size());
   for (size_t k = 0; k < mesh_.triangles.size(); ++k) {
     const auto& t = mesh_.triangles[k];
-    mesh_.shading[k] = {mesh_.normals[t[0]], mesh_.normals[t[1]], mesh_.normals[t[2]], mesh_.surface[k]};
+    mesh_.shading[k] = {mesh_.normals[t[0]], mesh_.normals[t[1]], mesh_.normals[t[2]],
+                        mesh_.surface[k]};
   }
 }
 
@@ -193,15 +201,18 @@ void World::Build(uint64_t seed) {
   Rng rng = Rng::Stream(seed, 0x0c17);
   street_x_ = StreetPositions(o.streets_x, o.block_min, o.block_max, rng);
   street_y_ = StreetPositions(o.streets_y, o.block_min, o.block_max, rng);
-  for (int i = 0; i < o.streets_x; ++i) dash_phase_x_.push_back(static_cast<float>(rng.Uniform(0, 9)));
-  for (int j = 0; j < o.streets_y; ++j) dash_phase_y_.push_back(static_cast<float>(rng.Uniform(0, 9)));
+  for (int i = 0; i < o.streets_x; ++i)
+    dash_phase_x_.push_back(static_cast<float>(rng.Uniform(0, 9)));
+  for (int j = 0; j < o.streets_y; ++j)
+    dash_phase_y_.push_back(static_cast<float>(rng.Uniform(0, 9)));
   sky_seed_ = static_cast<uint32_t>(rng.Bits());
   ground_seed_ = static_cast<uint32_t>(rng.Bits());
   {
     const double az = rng.Uniform(0.0, 2.0 * std::numbers::pi);
     const double el = rng.Uniform(0.55, 0.95);  // 31°..54°
-    sun_ = Vector3f(static_cast<float>(std::cos(el) * std::cos(az)),
-                    static_cast<float>(std::cos(el) * std::sin(az)), static_cast<float>(std::sin(el)));
+    sun_ =
+        Vector3f(static_cast<float>(std::cos(el) * std::cos(az)),
+                 static_cast<float>(std::cos(el) * std::sin(az)), static_cast<float>(std::sin(el)));
   }
 
   const double rhw = o.road_half_width, sw = o.sidewalk_width, kh = o.kerb_height;
@@ -217,7 +228,8 @@ void World::Build(uint64_t seed) {
   // Ground: one large quad of asphalt.
   {
     const float m = 400.f;
-    const uint32_t s = mb.AddSurface(Planar(SurfaceKind::kGround, ground_seed_, Vector3f::Zero(), X, Y));
+    const uint32_t s =
+        mb.AddSurface(Planar(SurfaceKind::kGround, ground_seed_, Vector3f::Zero(), X, Y));
     mb.Quad(Vector3f(static_cast<float>(x_lo) - m, static_cast<float>(y_lo) - m, 0.f),
             Vector3f(static_cast<float>(x_hi) + m, static_cast<float>(y_lo) - m, 0.f),
             Vector3f(static_cast<float>(x_hi) + m, static_cast<float>(y_hi) + m, 0.f),
@@ -258,7 +270,8 @@ void World::Build(uint64_t seed) {
       const uint32_t id = mb.AddSurface(s);
       mb.Wall(a, b, 0.0, z1, id);
     }
-    const uint32_t roof = mb.AddSurface(Planar(SurfaceKind::kRoof, roof_seed, Vector3f::Zero(), X, Y));
+    const uint32_t roof =
+        mb.AddSurface(Planar(SurfaceKind::kRoof, roof_seed, Vector3f::Zero(), X, Y));
     const float zf = static_cast<float>(z1);
     mb.Quad(Vector3f(static_cast<float>(lo.x()), static_cast<float>(lo.y()), zf),
             Vector3f(static_cast<float>(hi.x()), static_cast<float>(lo.y()), zf),
@@ -295,8 +308,8 @@ void World::Build(uint64_t seed) {
     Surface top = s;
     top.v_axis = ay;
     const uint32_t id_top = mb.AddSurface(top);
-    mb.Box(centre, Vector3f(static_cast<float>(0.5 * len), static_cast<float>(0.5 * depth), 0.04f), R,
-           {id, id, id_top, id, id_top, id}, true);
+    mb.Box(centre, Vector3f(static_cast<float>(0.5 * len), static_cast<float>(0.5 * depth), 0.04f),
+           R, {id, id, id_top, id, id_top, id}, true);
   };
 
   // Blocks: slabs (sidewalk on top, kerb faces) and buildings along the street sides.
@@ -319,9 +332,10 @@ void World::Build(uint64_t seed) {
       for (int k = 0; k < 4; ++k) {
         const Vector2d a = kc[k], b = kc[(k + 1) % 4];
         const Vector2d dir = (b - a).normalized();
-        Surface s = Planar(SurfaceKind::kKerb, kerb_seed + static_cast<uint32_t>(k),
-                           Vector3f(static_cast<float>(a.x()), static_cast<float>(a.y()), 0.f),
-                           Vector3f(static_cast<float>(dir.x()), static_cast<float>(dir.y()), 0.f), Z);
+        Surface s =
+            Planar(SurfaceKind::kKerb, kerb_seed + static_cast<uint32_t>(k),
+                   Vector3f(static_cast<float>(a.x()), static_cast<float>(a.y()), 0.f),
+                   Vector3f(static_cast<float>(dir.x()), static_cast<float>(dir.y()), 0.f), Z);
         mb.Wall(a, b, 0.0, kh, mb.AddSurface(s));
       }
 
@@ -410,11 +424,13 @@ void World::Build(uint64_t seed) {
       s.seed = metal_seed;
       s.cylinder = true;
       s.radius = 0.09f;
-      s.origin = Vector3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
+      s.origin =
+          Vector3f(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
       return s;
     }());
     const float h = static_cast<float>(rng.Uniform(6.0, 8.0));
-    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
+    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                        static_cast<float>(kh));
     mb.Cylinder(base, 0.09f, h, 10, side, side);
     const Vector3f dir(static_cast<float>(to_road.x()), static_cast<float>(to_road.y()), 0.f);
     Eigen::Matrix3f R;
@@ -429,7 +445,8 @@ void World::Build(uint64_t seed) {
     obstacles_.push_back({p, Vector2d(0.3, 0.3), Vector2d::UnitX(), 0.0, 0.0});
   };
   auto add_sign = [&](const Vector2d& p, const Vector2d& facing) {
-    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
+    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                        static_cast<float>(kh));
     Surface ps;
     ps.kind = SurfaceKind::kMetal;
     ps.seed = metal_seed + 1;
@@ -455,7 +472,8 @@ void World::Build(uint64_t seed) {
     obstacles_.push_back({p, Vector2d(0.4, 0.2), facing.unitOrthogonal(), 0.0, 0.0});
   };
   auto add_tree = [&](const Vector2d& p) {
-    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
+    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                        static_cast<float>(kh));
     const float trunk_h = static_cast<float>(rng.Uniform(3.6, 4.6));
     const float r = static_cast<float>(rng.Uniform(0.12, 0.2));
     Surface bark;
@@ -479,11 +497,13 @@ void World::Build(uint64_t seed) {
     mb.Blob(c + off, Vector3f::Constant(0.6f * cr), 1, 0.4f, leaves.seed + 7, lid);
     const double crown_r = 1.6 * cr;
     // Lowest point of the crown: centre − z radius × (1 + the largest bump).
-    obstacles_.push_back({p, Vector2d::Constant(r + 0.35), Vector2d::UnitX(), crown_r, trunk_h + 0.55 * cr - 0.75 * cr * 1.45});
+    obstacles_.push_back({p, Vector2d::Constant(r + 0.35), Vector2d::UnitX(), crown_r,
+                          trunk_h + 0.55 * cr - 0.75 * cr * 1.45});
   };
   auto add_clutter = [&](const Vector2d& p, const Vector2d& along) {
     const int kind = rng.UniformInt(0, 4);
-    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(kh));
+    const Vector3f base(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                        static_cast<float>(kh));
     const Vector3f ax(static_cast<float>(along.x()), static_cast<float>(along.y()), 0.f);
     Eigen::Matrix3f R;
     R.col(0) = ax;
@@ -503,9 +523,12 @@ void World::Build(uint64_t seed) {
         break;
       case 1:  // bench: seat and back
         mb.Box(base + Vector3f(0.f, 0.f, 0.45f), Vector3f(0.9f, 0.25f, 0.04f), R, faces, true);
-        mb.Box(base + R.col(1) * 0.22f + Vector3f(0.f, 0.f, 0.75f), Vector3f(0.9f, 0.03f, 0.25f), R, faces, true);
-        mb.Box(base + Vector3f(0.f, 0.f, 0.22f) + ax * 0.8f, Vector3f(0.04f, 0.22f, 0.22f), R, faces);
-        mb.Box(base + Vector3f(0.f, 0.f, 0.22f) - ax * 0.8f, Vector3f(0.04f, 0.22f, 0.22f), R, faces);
+        mb.Box(base + R.col(1) * 0.22f + Vector3f(0.f, 0.f, 0.75f), Vector3f(0.9f, 0.03f, 0.25f), R,
+               faces, true);
+        mb.Box(base + Vector3f(0.f, 0.f, 0.22f) + ax * 0.8f, Vector3f(0.04f, 0.22f, 0.22f), R,
+               faces);
+        mb.Box(base + Vector3f(0.f, 0.f, 0.22f) - ax * 0.8f, Vector3f(0.04f, 0.22f, 0.22f), R,
+               faces);
         half = Vector2d(0.95, 0.3);
         break;
       case 2:  // electrical box
@@ -542,7 +565,8 @@ void World::Build(uint64_t seed) {
           const double a0 = stops[k] + 1.0, a1 = stops[k + 1] - 1.0;
           if (a1 - a0 < 4.0) continue;
           auto at = [&](double along, double lateral) {
-            return axis == 0 ? Vector2d(along, c + side * lateral) : Vector2d(c + side * lateral, along);
+            return axis == 0 ? Vector2d(along, c + side * lateral)
+                             : Vector2d(c + side * lateral, along);
           };
           const Vector2d to_road = axis == 0 ? Vector2d(0.0, -side) : Vector2d(-side, 0.0);
           const Vector2d along_dir = axis == 0 ? Vector2d(1.0, 0.0) : Vector2d(0.0, 1.0);
@@ -663,7 +687,8 @@ Rgb World::GroundAlbedo(float x, float y, float fp) const {
     }
   }
   // Stop lines on the approach lane, 3 m before the crossing.
-  const bool approach = (da < 0.f && l * (in_y ? -1.f : 1.f) > 0.f) || (da > 0.f && l * (in_y ? -1.f : 1.f) < 0.f);
+  const bool approach =
+      (da < 0.f && l * (in_y ? -1.f : 1.f) > 0.f) || (da > 0.f && l * (in_y ? -1.f : 1.f) < 0.f);
   if (approach && std::abs(l) < lane_edge && std::abs(ada - (rhw + 3.4f)) < 0.2f) {
     paint = std::max(paint, Cover(std::abs(ada - (rhw + 3.4f)) - 0.2f, fp));
   }
@@ -688,7 +713,8 @@ Rgb World::GroundAlbedo(float x, float y, float fp) const {
 Rgb World::Albedo(uint32_t surface, const Eigen::Vector3f& p, float fp) const {
   const Surface& s = surfaces_[surface];
   switch (s.kind) {
-    case SurfaceKind::kGround: return GroundAlbedo(p.x(), p.y(), fp);
+    case SurfaceKind::kGround:
+      return GroundAlbedo(p.x(), p.y(), fp);
     case SurfaceKind::kSidewalk: {
       // Paving rows follow the nearest street.
       float dx = 1e9f, dy = 1e9f;
@@ -697,7 +723,8 @@ Rgb World::Albedo(uint32_t surface, const Eigen::Vector3f& p, float fp) const {
       const Vec2f uv = dy < dx ? Vec2f(p.x(), p.y()) : Vec2f(p.y(), p.x());
       return PavingAlbedo(uv, fp, s.seed);
     }
-    default: break;
+    default:
+      break;
   }
   Vec2f uv;
   if (s.cylinder) {
@@ -708,16 +735,26 @@ Rgb World::Albedo(uint32_t surface, const Eigen::Vector3f& p, float fp) const {
     uv = Vec2f(d.dot(s.u_axis), d.dot(s.v_axis));
   }
   switch (s.kind) {
-    case SurfaceKind::kKerb: return KerbAlbedo(uv, fp, s.seed);
-    case SurfaceKind::kFacade: return FacadeAlbedo(styles_[s.style], uv.x(), uv.y(), s.width, fp);
-    case SurfaceKind::kRoof: return RoofAlbedo(Vec2f(p.x(), p.y()), fp, s.seed);
-    case SurfaceKind::kMetal: return MetalAlbedo(uv, fp, s.seed);
-    case SurfaceKind::kSign: return SignAlbedo(uv, fp / 0.35f * 1.f, s.seed);
-    case SurfaceKind::kBark: return BarkAlbedo(uv, fp, s.seed);
-    case SurfaceKind::kFoliage: return FoliageAlbedo(p, fp, s.seed);
-    case SurfaceKind::kClutter: return ClutterAlbedo(uv, fp, s.seed);
-    case SurfaceKind::kAwning: return AwningAlbedo(uv, fp, s.seed);
-    default: return Rgb(0.5f, 0.5f, 0.5f);
+    case SurfaceKind::kKerb:
+      return KerbAlbedo(uv, fp, s.seed);
+    case SurfaceKind::kFacade:
+      return FacadeAlbedo(styles_[s.style], uv.x(), uv.y(), s.width, fp);
+    case SurfaceKind::kRoof:
+      return RoofAlbedo(Vec2f(p.x(), p.y()), fp, s.seed);
+    case SurfaceKind::kMetal:
+      return MetalAlbedo(uv, fp, s.seed);
+    case SurfaceKind::kSign:
+      return SignAlbedo(uv, fp / 0.35f * 1.f, s.seed);
+    case SurfaceKind::kBark:
+      return BarkAlbedo(uv, fp, s.seed);
+    case SurfaceKind::kFoliage:
+      return FoliageAlbedo(p, fp, s.seed);
+    case SurfaceKind::kClutter:
+      return ClutterAlbedo(uv, fp, s.seed);
+    case SurfaceKind::kAwning:
+      return AwningAlbedo(uv, fp, s.seed);
+    default:
+      return Rgb(0.5f, 0.5f, 0.5f);
   }
 }
 

@@ -22,24 +22,24 @@
 namespace dspslam::sim {
 
 struct CityOptions {
-  int streets_x = 4;                 ///< number of north–south streets (along y), ≥ 2
-  int streets_y = 4;                 ///< number of east–west streets (along x), ≥ 2
-  double block_min = 75.0;           ///< smallest distance between neighbouring street centrelines, m
-  double block_max = 105.0;          ///< largest distance between neighbouring street centrelines, m
-  double road_half_width = 6.0;      ///< centreline to kerb, m (two lanes and two parking strips)
-  double lane_offset = 1.75;         ///< centreline to the middle of a driving lane, m
-  double lane_half_width = 1.75;     ///< half width of a driving lane (its outer edge line), m
-  double sidewalk_width = 4.0;       ///< kerb to facade, m
-  double kerb_height = 0.15;         ///< height of the sidewalks above the road, m
-  double building_height_min = 7.0;  ///< m
-  double building_height_max = 28.0; ///< m
-  double building_width_min = 7.0;   ///< facade length of one building, m
-  double building_width_max = 24.0;  ///< m
-  double tree_spacing = 16.0;        ///< mean distance between trees along a sidewalk, m (0: none)
-  double lamp_spacing = 26.0;        ///< mean distance between street lamps, m (0: none)
-  double clutter_spacing = 14.0;     ///< mean distance between bins, benches, boxes, m (0: none)
-  double outer_margin = 70.0;        ///< depth of the blocks beyond the outermost streets, m
-  double no_parking_zone = 14.0;     ///< no parked objects this close to an intersection centre, m
+  int streets_x = 4;              ///< number of north–south streets (along y), ≥ 2
+  int streets_y = 4;              ///< number of east–west streets (along x), ≥ 2
+  double block_min = 75.0;        ///< smallest distance between neighbouring street centrelines, m
+  double block_max = 105.0;       ///< largest distance between neighbouring street centrelines, m
+  double road_half_width = 6.0;   ///< centreline to kerb, m (two lanes and two parking strips)
+  double lane_offset = 1.75;      ///< centreline to the middle of a driving lane, m
+  double lane_half_width = 1.75;  ///< half width of a driving lane (its outer edge line), m
+  double sidewalk_width = 4.0;    ///< kerb to facade, m
+  double kerb_height = 0.15;      ///< height of the sidewalks above the road, m
+  double building_height_min = 7.0;   ///< m
+  double building_height_max = 28.0;  ///< m
+  double building_width_min = 7.0;    ///< facade length of one building, m
+  double building_width_max = 24.0;   ///< m
+  double tree_spacing = 16.0;         ///< mean distance between trees along a sidewalk, m (0: none)
+  double lamp_spacing = 26.0;         ///< mean distance between street lamps, m (0: none)
+  double clutter_spacing = 14.0;      ///< mean distance between bins, benches, boxes, m (0: none)
+  double outer_margin = 70.0;         ///< depth of the blocks beyond the outermost streets, m
+  double no_parking_zone = 14.0;      ///< no parked objects this close to an intersection centre, m
 };
 
 enum class SurfaceKind : uint8_t {
@@ -48,8 +48,8 @@ enum class SurfaceKind : uint8_t {
   kKerb,      ///< vertical kerb face
   kFacade,    ///< building wall
   kRoof,
-  kMetal,     ///< poles, lamp arms and heads
-  kSign,      ///< traffic sign face (uv in [-1, 1]^2)
+  kMetal,  ///< poles, lamp arms and heads
+  kSign,   ///< traffic sign face (uv in [-1, 1]^2)
   kBark,
   kFoliage,
   kClutter,
@@ -81,7 +81,7 @@ struct StaticMesh {
   std::vector<Eigen::Vector3f> vertices;
   std::vector<Eigen::Vector3f> normals;  ///< one per vertex, unit, outward
   std::vector<std::array<uint32_t, 3>> triangles;
-  std::vector<uint32_t> surface;  ///< per triangle: index into World::surfaces()
+  std::vector<uint32_t> surface;         ///< per triangle: index into World::surfaces()
   std::vector<TriangleShading> shading;  ///< per triangle
 };
 

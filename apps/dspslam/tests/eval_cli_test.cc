@@ -65,9 +65,9 @@ class EvalCli : public ::testing::Test {
 
 TEST_F(EvalCli, Sim3OnTheExampleRecoversTheKnownTransform) {
   const fs::path json_path = dir_ / "out" / "report.json";
-  const RunResult r = Run("eval traj --gt " + Data("example_gt.tum") + " --est " +
-                          Data("example_est.tum") + " --align sim3 --json " +
-                          Quote(json_path.string()));
+  const RunResult r =
+      Run("eval traj --gt " + Data("example_gt.tum") + " --est " + Data("example_est.tum") +
+          " --align sim3 --json " + Quote(json_path.string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = ReadJson(json_path);
 
@@ -148,9 +148,9 @@ TEST_F(EvalCli, ShortPathHasNoDriftAndKittiFilesMatchByIndex) {
   io::WriteTrajectoryKitti(gt, dir_ / "gt.txt");
   io::WriteTrajectoryKitti(est, dir_ / "est.txt");
   const fs::path json_path = dir_ / "kitti.json";
-  const RunResult r = Run("eval traj --gt " + Quote((dir_ / "gt.txt").string()) + " --est " +
-                          Quote((dir_ / "est.txt").string()) + " --json " +
-                          Quote(json_path.string()));
+  const RunResult r =
+      Run("eval traj --gt " + Quote((dir_ / "gt.txt").string()) + " --est " +
+          Quote((dir_ / "est.txt").string()) + " --json " + Quote(json_path.string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = ReadJson(json_path);
   EXPECT_EQ(j["ground_truth"]["format"], "kitti");
@@ -164,8 +164,7 @@ TEST_F(EvalCli, ShortPathHasNoDriftAndKittiFilesMatchByIndex) {
 }
 
 TEST_F(EvalCli, GarbledOrTruncatedFilesExitWithCode2AndNameFileAndLine) {
-  const std::string gt_text =
-      ReadText(testing::SourceDir() / "tests" / "data" / "example_gt.tum");
+  const std::string gt_text = ReadText(testing::SourceDir() / "tests" / "data" / "example_gt.tum");
   std::vector<std::string> lines;
   std::istringstream in(gt_text);
   for (std::string line; std::getline(in, line);) lines.push_back(line);
@@ -178,8 +177,8 @@ TEST_F(EvalCli, GarbledOrTruncatedFilesExitWithCode2AndNameFileAndLine) {
   }
   const fs::path garbled_path = dir_ / "garbled.tum";
   std::ofstream(garbled_path) << garbled;
-  RunResult r = Run("eval traj --gt " + Quote(garbled_path.string()) + " --est " +
-                    Data("example_est.tum"));
+  RunResult r =
+      Run("eval traj --gt " + Quote(garbled_path.string()) + " --est " + Data("example_est.tum"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr(garbled_path.string() + ":10: field 3 (ty) '2.x' is not a number"));
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
@@ -189,8 +188,8 @@ TEST_F(EvalCli, GarbledOrTruncatedFilesExitWithCode2AndNameFileAndLine) {
   const std::size_t cut = gt_text.find(lines[12]) + lines[12].size() / 2;
   const fs::path truncated_path = dir_ / "truncated.tum";
   std::ofstream(truncated_path) << gt_text.substr(0, cut);
-  r = Run("eval traj --gt " + Data("example_gt.tum") + " --est " +
-          Quote(truncated_path.string()) + " --align sim3");
+  r = Run("eval traj --gt " + Data("example_gt.tum") + " --est " + Quote(truncated_path.string()) +
+          " --align sim3");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr(truncated_path.string() + ":13: expected 8 numbers"));
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
