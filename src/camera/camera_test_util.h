@@ -1,5 +1,6 @@
 #pragma once
 // Shared helpers of the camera tests (header only, so it is not part of the library).
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -88,9 +89,7 @@ inline double JacobianRelativeError(const CameraModel& camera, const Vec3& p) {
 /// Records a measured figure in the test's XML output (--gtest_output=xml) and shows it in the
 /// failure message context.
 inline void RecordFigure(const std::string& name, double value) {
-  char text[32];
-  std::snprintf(text, sizeof(text), "%.3e", value);
-  ::testing::Test::RecordProperty(name, text);
+  ::testing::Test::RecordProperty(name, fmt::format("{:.3e}", value));
 }
 
 }  // namespace dspslam::camera::test

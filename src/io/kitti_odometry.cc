@@ -3,6 +3,7 @@
 #include <system_error>
 
 #include "core/error.h"
+#include "io/file_names.h"
 #include "io/file_sequence.h"
 #include "io/kitti_calib.h"
 #include "io/lidar_bin.h"
@@ -16,9 +17,7 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string Numbered6(std::size_t index, const char* extension) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%06zu%s", index, extension);
-  return buf;
+  return NumberedFileName(static_cast<std::int64_t>(index), extension);
 }
 
 // times.txt: one time in seconds per line ("1.036000e-01").

@@ -1,5 +1,7 @@
 #include "io/sequence_writer.h"
 
+#include "io/file_names.h"
+
 #include <cstdio>
 #include <stdexcept>
 #include <system_error>
@@ -18,9 +20,7 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string Numbered(int index, const char* extension) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%06d%s", index, extension);
-  return buf;
+  return NumberedFileName(index, extension);
 }
 
 void WriteTimestampList(const fs::path& path, const char* what,

@@ -1,5 +1,7 @@
 #include "sim/sim_options.h"
 
+#include <fmt/format.h>
+
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -168,11 +170,7 @@ std::vector<SimOptionInfo> BuildTable() {
 #undef DSP_INT
 #undef DSP_BOOL
 
-std::string Num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%g", v);
-  return buf;
-}
+std::string Num(double v) { return fmt::format("{:g}", v); }
 
 std::string Range(const SimOptionInfo& o) {
   if (o.kind == 'b') return "0 or 1";
@@ -408,16 +406,11 @@ void SetSimOption(SimOptions* o, const std::string& name, const std::string& val
 
 std::string FormatSimOptions(const SimOptions& o) {
   std::ostringstream out;
-  char line[256];
-  std::snprintf(line, sizeof(line), "%-32s %-14s %-28s %s\n", "option", "value", "accepted",
-                "meaning");
-  out << line;
   auto row = [&](const std::string& n, const std::string& v, const std::string& r,
                  const std::string& h) {
-    std::snprintf(line, sizeof(line), "%-32s %-14s %-28s %s\n", n.c_str(), v.c_str(), r.c_str(),
-                  h.c_str());
-    out << line;
+    out << fmt::format("{:<32} {:<14} {:<28} {}\n", n, v, r, h);
   };
+  row("option", "value", "accepted", "meaning");
   row("seed", std::to_string(o.seed), "an integer >= 0", "random seed");
   row("start_time_ns", std::to_string(o.start_time_ns), "an integer >= 0",
       "time stamp of the start");

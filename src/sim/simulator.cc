@@ -1,5 +1,6 @@
 #include "sim/simulator.h"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -14,6 +15,7 @@
 #include <thread>
 
 #include "core/error.h"
+#include "io/file_names.h"
 #include "io/sequence_writer.h"
 #include "io/trajectory_io.h"
 #include "sim/ground_truth.h"
@@ -29,11 +31,7 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-std::string Numbered(int index, const char* ext) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%06d%s", index, ext);
-  return buf;
-}
+std::string Numbered(int index, const char* ext) { return io::NumberedFileName(index, ext); }
 
 /// Runs tasks one after the other on a background thread, in the order they were pushed
 /// (file output overlaps with rendering; the order, hence the output, stays deterministic).
@@ -114,12 +112,10 @@ Simulator::Simulator(SimOptions options) : options_(std::move(options)) {
   const double route_time = route_->duration();
   duration_ = options_.duration_s > 0 ? options_.duration_s : route_time;
   if (duration_ > route_time + 1e-9) {
-    char buf[256];
-    std::snprintf(buf, sizeof(buf),
-                  "sim option duration_s = %g: expected at most %.2f s, the time the route "
-                  "(route.nodes = \"%s\") takes; add intersections or shorten duration_s",
-                  options_.duration_s, route_time, FormatNodes(options_.route.nodes).c_str());
-    throw std::invalid_argument(buf);
+    throw std::invalid_argument(
+        fmt::format("sim option duration_s = {:g}: expected at most {:.2f} s, the time the route "
+                    "(route.nodes = \"{}\") takes; add intersections or shorten duration_s",
+                    options_.duration_s, route_time, FormatNodes(options_.route.nodes)));
   }
   camera_ = camera::MakeCamera(options_.camera);
   T_body_cam_ = BodyFromCamera(options_.rig);

@@ -12,6 +12,7 @@
 #include "core/timing.h"
 #include "io/coco_rle.h"
 #include "io/detection_files.h"
+#include "io/file_names.h"
 #include "io/trajectory_io.h"
 #include "shape/mesh.h"
 
@@ -110,16 +111,14 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     input.image = std::move(pending->image);
     std::vector<detect::Detection2D> detections;
     if (!options.detections_dir.empty()) {
-      char name[32];
-      std::snprintf(name, sizeof(name), "%06d.json", input.index);
+      const std::string name = io::NumberedFileName(input.index, ".json");
       const std::filesystem::path file = options.detections_dir / name;
       if (std::filesystem::exists(file)) {
         detections = io::ReadDetections2D(file, input.image.cols, input.image.rows);
       }
     }
     if (!options.movable_masks_dir.empty()) {
-      char name[32];
-      std::snprintf(name, sizeof(name), "%06d.json", input.index);
+      const std::string name = io::NumberedFileName(input.index, ".json");
       input.movable_mask =
           LoadMovableMask(options.movable_masks_dir / name, options.movable_classes,
                           input.image.cols, input.image.rows);
@@ -142,8 +141,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
       wait_until(t_scan);
       std::optional<std::vector<detect::Detection3D>> boxes;
       if (!options.detections_3d_dir.empty()) {
-        char name[32];
-        std::snprintf(name, sizeof(name), "%06d.json", scan->index);
+        const std::string name = io::NumberedFileName(scan->index, ".json");
         const std::filesystem::path file = options.detections_3d_dir / name;
         boxes = std::filesystem::exists(file) ? io::ReadDetections3D(file)
                                               : std::vector<detect::Detection3D>{};
@@ -322,9 +320,8 @@ void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir) {
           {"observations", obs},
           {"moving", o.moving}};
       if (!o.mesh_faces.empty()) {
-        char name[32];
-        std::snprintf(name, sizeof(name), "meshes/%06llu.ply",
-                      static_cast<unsigned long long>(o.id));
+        const std::string name =
+            "meshes/" + io::NumberedFileName(static_cast<std::int64_t>(o.id), ".ply");
         shape::Mesh mesh;
         mesh.vertices = o.mesh_vertices;
         mesh.triangles = o.mesh_faces;
