@@ -229,19 +229,21 @@ inline float AmplitudeSum(float gain, int n) {
 
 float ValueNoise(float x, float y, uint32_t seed) { return ValueNoise2(x, y, seed); }
 
-float Fbm(const Vec2f& p, uint32_t seed, float max_wavelength, float footprint, float gain,
-          int max_octaves) {
+namespace {
+
+// Fractal sum shared by the 2D and 3D Fbm: octave i has wavelength max_wavelength / 2^i; it
+// counts while that exceeds 3 footprints and fades in between 5 and 3 footprints.
+// noise(frame, inv, octave seed) samples one octave in [0, 1].
+template <typename OctaveNoise>
+float FractalSum(float max_wavelength, float footprint, float gain, int max_octaves, uint32_t seed,
+                 const OctaveNoise& noise) {
   const auto& frames = OctaveFrames();
   max_octaves = std::min(max_octaves, static_cast<int>(frames.size()));
-  // Octave i has wavelength max_wavelength / 2^i; it counts while that exceeds 3 footprints
-  // and fades in between 5 and 3 footprints.
   float ratio = max_wavelength / footprint;
   float sum = 0.f, amp = 1.f, inv = 1.f / max_wavelength;
   for (int i = 0; i < max_octaves && ratio > 3.f; ++i) {
-    const OctaveFrame& f = frames[i];
-    const float x = (f.c * p.x() - f.s * p.y()) * inv + f.ox;
-    const float y = (f.s * p.x() + f.c * p.y()) * inv + f.oy;
-    const float n = 2.f * ValueNoise2(x, y, seed + 0x632be5abu * static_cast<uint32_t>(i)) - 1.f;
+    const float n =
+        2.f * noise(frames[i], inv, seed + 0x632be5abu * static_cast<uint32_t>(i)) - 1.f;
     sum += (ratio < 5.f ? amp * 0.5f * (ratio - 3.f) : amp) * n;
     amp *= gain;
     inv *= 2.f;
@@ -250,24 +252,27 @@ float Fbm(const Vec2f& p, uint32_t seed, float max_wavelength, float footprint, 
   return sum / AmplitudeSum(gain, max_octaves);
 }
 
+}  // namespace
+
+float Fbm(const Vec2f& p, uint32_t seed, float max_wavelength, float footprint, float gain,
+          int max_octaves) {
+  return FractalSum(max_wavelength, footprint, gain, max_octaves, seed,
+                    [&](const OctaveFrame& f, float inv, uint32_t s) {
+                      const float x = (f.c * p.x() - f.s * p.y()) * inv + f.ox;
+                      const float y = (f.s * p.x() + f.c * p.y()) * inv + f.oy;
+                      return ValueNoise2(x, y, s);
+                    });
+}
+
 float Fbm(const Vec3f& p, uint32_t seed, float max_wavelength, float footprint, float gain,
           int max_octaves) {
-  const auto& frames = OctaveFrames();
-  max_octaves = std::min(max_octaves, static_cast<int>(frames.size()));
-  float ratio = max_wavelength / footprint;
-  float sum = 0.f, amp = 1.f, inv = 1.f / max_wavelength;
-  for (int i = 0; i < max_octaves && ratio > 3.f; ++i) {
-    const OctaveFrame& f = frames[i];
-    const float x = (f.c * p.x() - f.s * p.y()) * inv + f.ox;
-    const float y = (f.s * p.x() + f.c * p.y()) * inv + f.oy;
-    const float z = p.z() * inv + f.oz;
-    const float n = 2.f * ValueNoise(x, y, z, seed + 0x632be5abu * static_cast<uint32_t>(i)) - 1.f;
-    sum += (ratio < 5.f ? amp * 0.5f * (ratio - 3.f) : amp) * n;
-    amp *= gain;
-    inv *= 2.f;
-    ratio *= 0.5f;
-  }
-  return sum / AmplitudeSum(gain, max_octaves);
+  return FractalSum(max_wavelength, footprint, gain, max_octaves, seed,
+                    [&](const OctaveFrame& f, float inv, uint32_t s) {
+                      const float x = (f.c * p.x() - f.s * p.y()) * inv + f.ox;
+                      const float y = (f.s * p.x() + f.c * p.y()) * inv + f.oy;
+                      const float z = p.z() * inv + f.oz;
+                      return ValueNoise(x, y, z, s);
+                    });
 }
 
 float RectSdf(float x, float y, float x0, float y0, float x1, float y1) {
