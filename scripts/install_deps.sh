@@ -11,6 +11,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libembree-dev
   libceres-dev
+  python3-onnx  # tests only: tools/make_test_yoloseg.py writes the segmenter's test model
 )
 
 missing=()

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.h"
 #include "core/error.h"
@@ -28,6 +29,8 @@ struct RunArgs {
   int workers = 2;
   bool no_movable_masks = false;
   int camera = -1;
+  std::string segmenter;
+  std::vector<std::string> segmenter_classes;
 };
 
 void PrintProgress(int done, int total, double elapsed_s) {
@@ -118,6 +121,20 @@ void Run(const RunArgs& args) {
       }
     }
   }
+  if (!args.segmenter.empty()) {
+    options.segmenter_model = args.segmenter;
+    if (!std::filesystem::is_regular_file(options.segmenter_model)) {
+      core::ThrowInputError("--segmenter " + args.segmenter, "no such file");
+    }
+    options.segmenter_class_names = args.segmenter_classes;
+    // The segmenter is the 2D detector of the front end unless detection files are given.
+    if (options.system.objects && options.detections_dir.empty()) {
+      options.system.front_end.require_mask = true;
+    }
+    spdlog::info("instance segmentation with {}", args.segmenter);
+  } else if (!args.segmenter_classes.empty()) {
+    core::ThrowInputError("--segmenter-classes", "needs --segmenter");
+  }
   options.max_frames = args.max_frames;
   if (!args.movable_masks.empty()) {
     options.movable_masks_dir = args.movable_masks;
@@ -142,7 +159,8 @@ void Run(const RunArgs& args) {
               s.keyframes_inserted, s.map_points,
               out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0);
   std::printf(
-      "wrote %s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,stats.json%s}\n",
+      "wrote "
+      "%s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,map.glb,stats.json%s}\n",
       args.out.c_str(), out.objects.empty() ? "" : ",objects.json,meshes/");
 }
 
@@ -197,6 +215,15 @@ void AddRunCommand(CLI::App& app) {
                   "folder of per-frame 2D detections (<frame>.json, COCO RLE masks, e.g. a "
                   "simulated sequence's detections/2d); keypoints on cars, buses, motorcycles "
                   "and pedestrians do not anchor tracking");
+  cmd->add_option("--segmenter", args->segmenter,
+                  "YOLO-seg ONNX model (YOLOv8/YOLO11-seg export, opset 12; docs/"
+                  "detection_format.md §4) run on every frame: the 2D detections of --objects "
+                  "when --detections is not given, and the movable masks when --movable-masks is "
+                  "not given");
+  cmd->add_option("--segmenter-classes", args->segmenter_classes,
+                  "the segmenter model's class names in index order, comma-separated (default: "
+                  "the 80 COCO names, person as pedestrian)")
+      ->delimiter(',');
   cmd->add_flag("--quiet", args->quiet, "no progress line");
   cmd->callback([args] { Run(*args); });
 }

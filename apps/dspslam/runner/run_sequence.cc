@@ -10,9 +10,11 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "core/timing.h"
+#include "detect/instance_segmenter.h"
 #include "io/coco_rle.h"
 #include "io/detection_files.h"
 #include "io/file_names.h"
+#include "io/glb_writer.h"
 #include "io/trajectory_io.h"
 #include "shape/mesh.h"
 
@@ -69,8 +71,37 @@ cv::Mat LoadMovableMask(const std::filesystem::path& file, const std::vector<std
   return mask;
 }
 
+namespace {
+
+/// The union of the masks of the movable classes (the segmenter gives every instance a mask).
+cv::Mat MovableMaskOf(const std::vector<detect::Detection2D>& detections,
+                      const std::vector<std::string>& classes, cv::Size size) {
+  cv::Mat mask(size, CV_8U, cv::Scalar(0));
+  for (const detect::Detection2D& d : detections) {
+    if (std::find(classes.begin(), classes.end(), d.cls) == classes.end()) continue;
+    if (!d.mask.empty()) mask.setTo(255, d.mask);
+  }
+  return mask;
+}
+
+/// The segmenter when a model is given and something needs it: the object front end without
+/// detection files, or the movable masks without mask files.
+std::optional<detect::InstanceSegmenter> MakeSegmenter(const RunOptions& options) {
+  const bool objects = options.system.objects && options.system.objects->enabled;
+  const bool needed =
+      (objects && options.detections_dir.empty()) || options.movable_masks_dir.empty();
+  if (options.segmenter_model.empty() || !needed) return std::nullopt;
+  detect::InstanceSegmenterOptions so;
+  so.model = options.segmenter_model;
+  if (!options.segmenter_class_names.empty()) so.class_names = options.segmenter_class_names;
+  return std::make_optional<detect::InstanceSegmenter>(std::move(so));
+}
+
+}  // namespace
+
 RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
                       const RunOptions& options) {
+  std::optional<detect::InstanceSegmenter> segmenter = MakeSegmenter(options);
   system::SystemOptions so = options.system;
   so.tracking.orb = settings.orb;
   so.mapping.scale_factor = settings.orb.scale_factor;
@@ -109,6 +140,9 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     input.index = pending->index;
     input.t_ns = pending->t_ns;
     input.image = std::move(pending->image);
+    // Files win over the segmenter, for the front end and the movable masks alike.
+    const std::vector<detect::Detection2D> segmented =
+        segmenter ? segmenter->Detect(input.image) : std::vector<detect::Detection2D>{};
     std::vector<detect::Detection2D> detections;
     if (!options.detections_dir.empty()) {
       const std::string name = io::NumberedFileName(input.index, ".json");
@@ -116,12 +150,16 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
       if (std::filesystem::exists(file)) {
         detections = io::ReadDetections2D(file, input.image.cols, input.image.rows);
       }
+    } else {
+      detections = segmented;
     }
     if (!options.movable_masks_dir.empty()) {
       const std::string name = io::NumberedFileName(input.index, ".json");
       input.movable_mask =
           LoadMovableMask(options.movable_masks_dir / name, options.movable_classes,
                           input.image.cols, input.image.rows);
+    } else if (segmenter) {
+      input.movable_mask = MovableMaskOf(segmented, options.movable_classes, input.image.size());
     }
     pending.reset();
     sys.AddFrame(std::move(input), std::move(detections));
@@ -296,6 +334,8 @@ void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir) {
       os << line;
     }
   });
+  io::WriteGlb(io::SceneFromMap(out.objects, out.keyframes, out.points, trajectory),
+               dir / "map.glb");
   if (!out.objects.empty()) {
     nlohmann::ordered_json objects = nlohmann::ordered_json::array();
     for (const map::MapObject& o : out.objects) {

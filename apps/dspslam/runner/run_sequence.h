@@ -28,6 +28,12 @@ struct RunOptions {
   /// Folder of per-scan 3D detections (`<scan>.json` in the LiDAR frame, e.g. a simulated
   /// sequence's detections/3d; or KITTI label files): used instead of the classical detector.
   std::filesystem::path detections_3d_dir;
+  /// YOLO-seg ONNX model (detect::InstanceSegmenter, docs/detection_format.md §4) run on every
+  /// frame: its detections go to the object front end when detections_dir is empty and make
+  /// the movable masks when movable_masks_dir is empty. Empty: no segmenter.
+  std::filesystem::path segmenter_model;
+  /// The model's class index → class name; empty: the COCO names (person → pedestrian).
+  std::vector<std::string> segmenter_class_names;
   /// Classes whose masks count as movable.
   std::vector<std::string> movable_classes = {"car",     "bus",        "truck", "motorcycle",
                                               "bicycle", "pedestrian", "person"};
@@ -66,8 +72,8 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
 io::Trajectory TrackedTrajectory(const RunOutput& out);
 
 /// Writes trajectory.tum, trajectory.kitti (tracked frames), keyframes.tum, map_points.ply,
-/// stats.json and, with objects, objects.json and meshes/<id>.ply into `dir` (created). Each file
-/// is written atomically.
+/// map.glb (objects placed, trajectory, points), stats.json and, with objects, objects.json and
+/// meshes/<id>.ply into `dir` (created). Each file is written atomically.
 void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir);
 
 }  // namespace dspslam::runner
