@@ -30,38 +30,15 @@ AssociationResult AssociateWithMap(const std::vector<MapObjectState>& objects,
     if (!open[k]) result.dropped.push_back(k);
   }
   std::vector<bool> object_done(objects.size(), false);
-
-  // First pass (Alg. 1 lines 5–10): each tracked object takes its nearest same-class candidate
-  // if it is closer than the class's radius.
-  for (std::size_t m = 0; m < objects.size(); ++m) {
-    const MapObjectState& o = objects[m];
-    if (!o.tracked || !registry.Has(o.cls)) continue;
-    const double radius = registry.AssociationRadius(o.cls);
-    int best = -1;
-    double best_d = 0.0;
-    for (int k = 0; k < nc; ++k) {
-      if (!open[k] || candidates[k].cls != o.cls) continue;
-      const double d = GroundPlaneDistance(o.position, candidates[k].position, up_world);
-      if (best < 0 || d < best_d) {
-        best = k;
-        best_d = d;
-      }
-    }
-    if (best >= 0 && best_d < radius) {
-      result.associations.push_back({o.id, best, best_d, 1});
-      open[best] = false;
-      object_done[m] = true;
-    }
-  }
-
-  // Second pass: the remaining candidates against the whole map (objects seen again after a
-  // tracking loss or a loop), closest pairs first so that no object order is favoured.
-  if (registry.options().second_pass) {
+  // One-to-one, same class, within the object's radius, closest pairs first (globally, so that
+  // no object order is favoured: an object visited early must not take a neighbour's candidate
+  // when its own was not detected) among the objects `eligible` admits.
+  auto associate = [&](int pass, auto eligible) {
     std::vector<std::tuple<double, std::size_t, int>> pairs;  // distance, object, candidate
     for (std::size_t m = 0; m < objects.size(); ++m) {
       const MapObjectState& o = objects[m];
-      if (object_done[m] || !registry.Has(o.cls)) continue;
-      const double radius = registry.AssociationRadius(o.cls);
+      if (object_done[m] || !eligible(o) || !registry.Has(o.cls)) continue;
+      const double radius = o.radius_m > 0 ? o.radius_m : registry.AssociationRadius(o.cls);
       for (int k = 0; k < nc; ++k) {
         if (!open[k] || candidates[k].cls != o.cls) continue;
         const double d = GroundPlaneDistance(o.position, candidates[k].position, up_world);
@@ -71,11 +48,16 @@ AssociationResult AssociateWithMap(const std::vector<MapObjectState>& objects,
     std::sort(pairs.begin(), pairs.end());
     for (const auto& [d, m, k] : pairs) {
       if (object_done[m] || !open[k]) continue;
-      result.associations.push_back({objects[m].id, k, d, 2});
+      result.associations.push_back({objects[m].id, k, d, pass});
       object_done[m] = true;
       open[k] = false;
     }
-  }
+  };
+  // First pass (Alg. 1 lines 5–10): the tracked objects and their nearest candidates.
+  associate(1, [](const MapObjectState& o) { return o.tracked; });
+  // Second pass: the remaining candidates against the whole map (objects seen again after a
+  // tracking loss or a loop).
+  if (registry.options().second_pass) associate(2, [](const MapObjectState&) { return true; });
 
   // Alg. 1 lines 11–13: the rest become new objects, if they have enough points (≥ 50).
   for (int k = 0; k < nc; ++k) {

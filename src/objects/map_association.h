@@ -3,10 +3,13 @@
 // object candidate of a keyframe (a matched or unmatched 3D detection, already in the world
 // frame) is a new observation of which map object, and which candidates become new objects.
 //
-// First pass (Alg. 1 lines 5–10): for each *tracked* map object m of class c, in the order given,
-// the nearest still unassociated candidate of class c in the ground plane; associated if the
-// distance is below the class's radius — r_c = sqrt(l_c² + w_c²) (kClassRadius) or one radius
-// for every class (kFixedRadius, DSP-SLAM's 5 m, for the ablation).
+// First pass (Alg. 1 lines 5–10): each *tracked* map object m of class c takes its nearest
+// unassociated candidate of class c in the ground plane if the distance is below the class's
+// radius — r_c = sqrt(l_c² + w_c²) (kClassRadius) or one radius for every class (kFixedRadius,
+// DSP-SLAM's 5 m, for the ablation). The pairs are taken closest first over all tracked objects,
+// not object by object: visited in a fixed order, an object whose own detection was missed took
+// its neighbour's candidate (pedestrians 0.8 m apart on the fisheye preset), and the neighbour
+// then made a duplicate.
 // Second pass (paper: "a second global association against all map objects before creating a
 // new instance"; objects seen again after a tracking loss or a loop): the remaining candidates
 // against every map object not associated yet, tracked or not, closest same-class pairs first
@@ -34,6 +37,9 @@ struct MapObjectState {
   /// recent keyframe); false for objects from before a tracking loss or elsewhere in the map,
   /// which only the second pass can find.
   bool tracked = true;
+  /// When > 0, the radius for this object instead of its class's (the front end narrows it
+  /// for an object known to be still in place, see FrontEndOptions::moving_threshold_m).
+  double radius_m = 0.0;
 };
 
 /// An object candidate of one keyframe.

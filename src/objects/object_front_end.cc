@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include <spdlog/spdlog.h>
+
 #include "camera/mask_rectification.h"
 #include "core/timing.h"
 #include "objects/map_association.h"
@@ -19,6 +21,9 @@ void FrontEndOptions::Check() const {
   detector.Check();
   auto fail = [](const std::string& what) { throw std::invalid_argument("FrontEnd: " + what); };
   if (box_margin_m < 0) fail("box_margin_m must be >= 0");
+  if (ground_clearance_m < 0) fail("ground_clearance_m must be >= 0");
+  if (!(moving_threshold_m > 0)) fail("moving_threshold_m must be > 0");
+  if (occupied_min_points < 1) fail("occupied_min_points must be >= 1");
   if (max_points_per_task < 10) fail("max_points_per_task must be >= 10");
   if (refine_every < 1) fail("refine_every must be >= 1");
   if (max_views < 1) fail("max_views must be >= 1");
@@ -50,6 +55,26 @@ static SE3 BoxInCamera(const detect::Detection3D& d, const SE3& T_cam_lidar) {
   return T_cam_lidar * SE3(yaw.toRotationMatrix(), d.centre);
 }
 
+// LiDAR points (LiDAR frame, z up) in a box of size `dimensions` centred at T_lidar_box, at least
+// `clearance` above its bottom; counting stops at `enough`.
+static int PointsInBox(const std::vector<Vec3>& points_lidar, const SE3& T_lidar_box,
+                       const Vec3& dimensions, double clearance, int enough) {
+  const SE3 T_box_lidar = T_lidar_box.Inverse();
+  const Vec3 half = 0.5 * dimensions;
+  const double r_sq = half.head<2>().squaredNorm();
+  const Vec3& c = T_lidar_box.translation();
+  int n = 0;
+  for (const Vec3& p : points_lidar) {
+    if ((p - c).head<2>().squaredNorm() > r_sq) continue;
+    const Vec3 q = T_box_lidar * p;
+    if (std::abs(q.x()) <= half.x() && std::abs(q.y()) <= half.y() && q.z() <= half.z() &&
+        q.z() >= clearance - half.z() && ++n >= enough) {
+      break;
+    }
+  }
+  return n;
+}
+
 void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   core::Timer timer;
   pool_.Pause();  // Alg. 2: detection has priority over reconstruction
@@ -78,7 +103,10 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       const double dy = points_lidar[i].y() - dets3d[k].centre.y();
       if (dx * dx + dy * dy > radius_sq[k]) continue;
       if (dets3d[k].Contains(points_lidar[i], options_.box_margin_m)) {
-        box_points[k].push_back(in.points_cam[i]);
+        // The box is z-up in the LiDAR frame, so the height above its bottom is a z difference.
+        const double above_bottom =
+            points_lidar[i].z() - (dets3d[k].centre.z() - 0.5 * dets3d[k].dimensions.z());
+        if (above_bottom >= options_.ground_clearance_m) box_points[k].push_back(in.points_cam[i]);
         break;
       }
     }
@@ -135,8 +163,15 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
                           static_cast<int>(box_points[k].size())});
   }
   std::vector<MapObjectState> states;
+  const SE3 T_lidar_world = T_lidar_cam * in.T_world_cam.Inverse();
   for (const map::MapObject& o : map_->Objects()) {
-    if (o.segment == in.segment) states.push_back({o.id, o.cls, o.T_world_obj.translation(), true});
+    if (o.segment != in.segment) continue;
+    const bool occupied =
+        !o.moving && PointsInBox(points_lidar, T_lidar_world * o.T_world_obj, o.dimensions,
+                                 options_.ground_clearance_m,
+                                 options_.occupied_min_points) >= options_.occupied_min_points;
+    states.push_back({o.id, o.cls, o.T_world_obj.translation(), true,
+                      occupied ? options_.moving_threshold_m : 0.0});
   }
   const Vec3 up_world = in.T_world_cam.rotation() * Vec3(0, -1, 0);
   const AssociationResult assoc = AssociateWithMap(states, candidates, registry_, up_world);
@@ -202,13 +237,18 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       std::lock_guard lock(stats_mutex_);
       ++stats_.false_associations;
     }
+    spdlog::debug(
+        "objects: keyframe {} candidate {} ({}, source {}) -> object {} at {:.2f} m, pass {}",
+        in.keyframe, k, dets3d[k].cls, dets3d[k].source_id, a.object_id, a.distance, a.pass);
     const map::ObjectObservation obs = observation_of(k);
     std::optional<map::MapObject> object;
     map_->EditObject(a.object_id, [&](map::MapObject& o) {
       o.observations.push_back(obs);
       // A static object is re-detected within a few decimetres; one that moved by more than a
       // metre is moving and must not anchor anything (DESIGN §2).
-      if ((o.T_world_obj.translation() - candidates[k].position).norm() > 1.0) {
+      if (const double moved = (o.T_world_obj.translation() - candidates[k].position).norm();
+          moved > options_.moving_threshold_m) {
+        if (!o.moving) spdlog::debug("objects: object {} moved {:.2f} m: moving", o.id, moved);
         o.moving = true;
         o.T_world_obj = in.T_world_cam * T_cam_box[k];
       }
@@ -244,6 +284,8 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     o.dimensions = dets3d[k].dimensions;
     o.observations.push_back(observation_of(k));
     const map::ObjectId id = map_->AddObject(std::move(o));
+    spdlog::debug("objects: keyframe {} candidate {} ({}, source {}) -> new object {}", in.keyframe,
+                  k, dets3d[k].cls, dets3d[k].source_id, id);
     records_[id].created_at = stats_.keyframes;
     records_[id].source_id = dets3d[k].source_id;
     tasks.push_back(make_task(id, k));

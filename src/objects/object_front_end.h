@@ -39,10 +39,22 @@ struct FrontEndOptions {
   ReconstructionPoolOptions pool;         ///< workers (0: synchronous reconstruction, SR)
   detect::LidarDetectorOptions detector;  ///< the classical 3D detector
   double box_margin_m = 0.15;             ///< points within this of a box belong to it
-  int max_points_per_task = 250;          ///< surface-term points per observation (subsampled)
-  int refine_every = 2;                   ///< re-run a reconstruction every N observations
-  int max_views = 4;                      ///< recent views an object's tasks use
-  int mesh_resolution = 32;               ///< online marching cubes grid (REFERENCE §5)
+  /// Points lower than this above a box's bottom are left out: LiDAR returns from the ground
+  /// around and under an object lie inside its box and pulled the shape's underside down to
+  /// the road (cars came out ~20 % too big and ~0.2 m too low on the fisheye preset).
+  double ground_clearance_m = 0.15;
+  int max_points_per_task = 250;  ///< surface-term points per observation (subsampled)
+  /// A static object is re-detected within decimetres: one farther than this from its box has
+  /// moved (flagged moving). An object whose box still holds LiDAR points of the keyframe has
+  /// not moved, so it takes only candidates within this radius instead of r_c (≈ 4.9 m for
+  /// cars, which reaches the next car of a parked row and made such a car "move" onto it).
+  double moving_threshold_m = 1.0;
+  /// LiDAR points of the keyframe (above the ground clearance) in an object's box that say it
+  /// is still there.
+  int occupied_min_points = 5;
+  int refine_every = 2;      ///< re-run a reconstruction every N observations
+  int max_views = 4;         ///< recent views an object's tasks use
+  int mesh_resolution = 32;  ///< online marching cubes grid (REFERENCE §5)
   /// A 2D detector runs (masks come with the frames): only boxes matched to a mask become
   /// candidates (paper Alg. 1: D_valid); without one, every 3D box is a candidate.
   bool require_mask = false;
