@@ -21,8 +21,9 @@ int main(int argc, char** argv) {
   }
   const std::filesystem::path root = a["--sequence"];
   const std::string models = a.count("--models") ? a["--models"] : DSPSLAM_SOURCE_DIR;
-  std::printf("%-12s %-4s %-22s %-30s %-18s %7s %6s %7s\n", "classes", "mode", "detection ms",
-              "object latency ms (max)", "KF BA latency fr", "objects", "FPS", "dropped");
+  std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7s %6s %7s\n", "classes", "mode", "detection ms",
+              "object latency ms (max)", "of it after the task (max)", "KF BA latency fr",
+              "objects", "FPS", "dropped");
   for (const bool multi : {false, true}) {
     for (const int workers : {0, 2}) {
       std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
@@ -43,16 +44,19 @@ int main(int argc, char** argv) {
       const objects::FrontEndStats& s = out.object_stats;
       const core::Summary det = core::Summarize(s.detection_ms);
       const core::Summary lat = core::Summarize(s.object_latency_ms);
+      const core::Summary task = core::Summarize(s.task_latency_ms);
       std::vector<double> frames;
       for (const mapping::MappingTimes& m : out.mapping) frames.push_back(m.latency_frames);
       const core::Summary kf = core::Summarize(frames);
-      char d[64], l[64], k[64];
+      char d[64], l[64], t[64], k[64];
       std::snprintf(d, sizeof(d), "%.1f ± %.1f", det.mean, det.stddev);
       std::snprintf(l, sizeof(l), "%.1f ± %.1f (%.1f)", lat.mean, lat.stddev, lat.max);
+      std::snprintf(t, sizeof(t), "%.1f (%.1f)", task.mean, task.max);
       std::snprintf(k, sizeof(k), "%.2f ± %.2f", kf.mean, kf.stddev);
-      std::printf("%-12s %-4s %-22s %-30s %-18s %7zu %6.1f %7d\n", multi ? "multi-class" : "cars",
-                  workers == 0 ? "SR" : "AR", d, l, k, out.objects.size(),
-                  out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0, out.stats.frames_dropped);
+      std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7zu %6.1f %7d\n",
+                  multi ? "multi-class" : "cars", workers == 0 ? "SR" : "AR", d, l, t, k,
+                  out.objects.size(), out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0,
+                  out.stats.frames_dropped);
     }
   }
   return 0;

@@ -109,6 +109,7 @@ void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
       in.frame_index = k->frame_index;
       in.segment = k->segment;
       in.T_world_cam = k->T_world_cam;
+      in.handed_over = job.handed_over;
       in.points_cam = job.points_cam;
       in.detections_2d = job.detections_2d;
       if (job.has_detections_3d) in.detections_3d = job.detections_3d;

@@ -4,6 +4,7 @@
 // SPARSE_SCHUR) and culls redundant keyframes. Owns its thread (Start/Stop); ProcessKeyframe()
 // runs the same work inline for the synchronous mode.
 #include <atomic>
+#include <chrono>
 #include <deque>
 #include <functional>
 #include <memory>
@@ -44,6 +45,7 @@ struct KeyframeJob {
   std::vector<geometry::Vec3> points_cam;
   std::vector<detect::Detection2D> detections_2d;
   int frames_at_push = 0;  ///< frames tracked when the keyframe was handed over
+  std::chrono::steady_clock::time_point handed_over = std::chrono::steady_clock::now();
   // 3D boxes from a file (see KeyframeObjectsInput); a flag rather than std::optional because
   // g++ 12 warns falsely (-Wuninitialized) on moving an optional vector through the queue.
   bool has_detections_3d = false;

@@ -306,9 +306,17 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     }
   }
   const auto created = std::chrono::steady_clock::now();
-  for (const ReconstructionTask& t : tasks) records_[t.object_id].task_created = created;
+  for (const ReconstructionTask& t : tasks) {
+    records_[t.object_id].observed = in.handed_over;
+    records_[t.object_id].task_created = created;
+  }
   for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));
   IntegrateResults();
+}
+
+static double MsBetween(std::chrono::steady_clock::time_point a,
+                        std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
 int ObjectFrontEnd::IntegrateResults() {
@@ -319,10 +327,9 @@ int ObjectFrontEnd::IntegrateResults() {
     {
       std::lock_guard lock(stats_mutex_);
       if (current) {
-        stats_.object_latency_ms.push_back(
-            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
-                                                      rec->second.task_created)
-                .count());
+        const auto now = std::chrono::steady_clock::now();
+        stats_.object_latency_ms.push_back(MsBetween(rec->second.observed, now));
+        stats_.task_latency_ms.push_back(MsBetween(rec->second.task_created, now));
       }
       stats_.object_compute_ms.push_back(r.compute_ms);
       ++stats_.reconstructions;

@@ -28,6 +28,9 @@ struct KeyframeObjectsInput {
   int frame_index = 0;
   int segment = 0;
   geometry::SE3 T_world_cam;
+  /// When tracking handed the keyframe to the mapper: object latency counts from here, so it
+  /// includes the keyframe's wait for a mapper busy with inline (SR) reconstructions.
+  std::chrono::steady_clock::time_point handed_over = std::chrono::steady_clock::now();
   std::vector<geometry::Vec3> points_cam;          ///< LiDAR points deskewed to the image time
   std::vector<detect::Detection2D> detections_2d;  ///< raw-image masks (may be empty)
   /// 3D boxes from a file (LiDAR frame, moved to the image time); unset: the classical LiDAR
@@ -67,9 +70,13 @@ struct FrontEndOptions {
 /// The paper's efficiency columns (ms unless said).
 struct FrontEndStats {
   std::vector<double> detection_ms;  ///< detection + matching + association per keyframe
-  /// Object latency (paper's table): from the keyframe's detection creating the task (the
-  /// placeholder or the new observation entering the map) to its result being in the map.
+  /// Object latency (paper's table): from the keyframe that observed the object being handed
+  /// to the mapper (the placeholder or the new observation enters the map when the mapper gets
+  /// to it) to the reconstruction's result being in the map.
   std::vector<double> object_latency_ms;
+  /// The part of it after the task was created (queue wait + compute in AR, the inline
+  /// reconstructions of the same keyframe in SR).
+  std::vector<double> task_latency_ms;
   std::vector<double> object_compute_ms;
   int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
   // Ablation counts, from the source ids detections carry (the simulator's object ids; 0 when
@@ -106,6 +113,7 @@ class ObjectFrontEnd {
     int created_at = 0;  // keyframe count of the front end when created
     int source_id = 0;   // source id of the detection that created it (ablation counts)
     map::KeyframeId ref_keyframe = map::kNoId;           // reference keyframe of the latest task
+    std::chrono::steady_clock::time_point observed;      // keyframe hand-over, latest version
     std::chrono::steady_clock::time_point task_created;  // of the latest version
     geometry::SE3 T_world_ref;                           // reference camera of the last task
     std::deque<std::pair<geometry::SE3, std::vector<geometry::Vec3>>> views;  // T_world_cam, points

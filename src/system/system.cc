@@ -147,6 +147,7 @@ void System::Handle(Event event) {
     job.points_cam = std::move(r.keyframe_points);
     job.detections_2d = std::move(fe.detections);
     job.frames_at_push = frames_done_.load() + 1;
+    job.handed_over = std::chrono::steady_clock::now();
     if (std::optional<std::vector<detect::Detection3D>> boxes = BoxesFor(r)) {
       job.has_detections_3d = true;
       job.detections_3d = std::move(*boxes);

@@ -306,6 +306,7 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                     {"reconstructions", o.reconstructions},
                     {"detection_ms", SummaryJson(o.detection_ms)},
                     {"object_latency_ms", SummaryJson(o.object_latency_ms)},
+                    {"task_latency_ms", SummaryJson(o.task_latency_ms)},
                     {"object_compute_ms", SummaryJson(o.object_compute_ms)},
                     {"mapper_objects_ms", SummaryJson(obj_ms)},
                     {"keyframe_ba_latency_frames", SummaryJson(latency_frames)}};
