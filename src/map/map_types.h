@@ -60,6 +60,7 @@ struct ObjectObservation {
   /// reference (the camera–object measurement of joint BA).
   bool has_pose = false;
   geometry::SE3 T_cam_obj;
+  int pose_views = 0;  ///< views that reconstruction used (more views: a better measurement)
 };
 
 /// An object of the map (paper Alg. 1/2): inserted at once as a placeholder from its 3D box,

@@ -341,11 +341,17 @@ int ObjectFrontEnd::IntegrateResults() {
       if (o.moving) return;
       o.T_world_obj = T_world_obj;
       o.scale = scale;
-      // The measurement for joint BA: the pose in the reference keyframe's camera.
+      // The measurement for joint BA: the pose in the reference keyframe's camera. Measurements
+      // from reconstructions with fewer views are dropped: joint BA averages an object's edges,
+      // and the early one- and two-view fits (errors of decimetres along a car's length) pulled
+      // the multi-view estimate back (fisheye preset: position median 0.18 → 0.25 m).
       for (map::ObjectObservation& ob : o.observations) {
         if (ob.keyframe == rec->second.ref_keyframe) {
           ob.has_pose = true;
           ob.T_cam_obj = r.shape.T_ref_obj();
+          ob.pose_views = r.views;
+        } else if (ob.pose_views < r.views) {
+          ob.has_pose = false;
         }
       }
       o.code = r.shape.code;

@@ -75,6 +75,7 @@ ReconstructionResult RunReconstruction(const ReconstructionTask& task) {
   result.object_id = task.object_id;
   result.version = task.version;
   result.cls = task.cls;
+  result.views = static_cast<int>(task.problem.observations.size());
   const core::Timer timer;
   const int points = CountPoints(task.problem);
   if (points < kMinReconstructionPoints) {

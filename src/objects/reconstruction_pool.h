@@ -62,6 +62,7 @@ struct ReconstructionResult {
   int version = 0;
   std::string cls;
   bool ok = false;           ///< the optimisation ran (enough points)
+  int views = 0;             ///< observations (keyframes) the task's problem held
   std::string error;         ///< why ok is false ("" when ok)
   shape::ShapeResult shape;  ///< T_obj_ref (reference camera → normalised object), code, scale
   shape::Mesh mesh;          ///< normalised object frame (scale by shape.scale for metres)
