@@ -23,6 +23,7 @@ void FrontEndOptions::Check() const {
   if (box_margin_m < 0) fail("box_margin_m must be >= 0");
   if (ground_clearance_m < 0) fail("ground_clearance_m must be >= 0");
   if (!(moving_threshold_m > 0)) fail("moving_threshold_m must be > 0");
+  if (!(moving_fraction > 0)) fail("moving_fraction must be > 0");
   if (occupied_min_points < 1) fail("occupied_min_points must be >= 1");
   if (max_points_per_task < 10) fail("max_points_per_task must be >= 10");
   if (refine_every < 1) fail("refine_every must be >= 1");
@@ -73,6 +74,11 @@ static int PointsInBox(const std::vector<Vec3>& points_lidar, const SE3& T_lidar
     }
   }
   return n;
+}
+
+double ObjectFrontEnd::MovingThreshold(const std::string& cls) const {
+  return std::min(options_.moving_threshold_m,
+                  options_.moving_fraction * registry_.AssociationRadius(cls));
 }
 
 void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
@@ -170,8 +176,8 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
         !o.moving && PointsInBox(points_lidar, T_lidar_world * o.T_world_obj, o.dimensions,
                                  options_.ground_clearance_m,
                                  options_.occupied_min_points) >= options_.occupied_min_points;
-    states.push_back({o.id, o.cls, o.T_world_obj.translation(), true,
-                      occupied ? options_.moving_threshold_m : 0.0});
+    states.push_back(
+        {o.id, o.cls, o.T_world_obj.translation(), true, occupied ? MovingThreshold(o.cls) : 0.0});
   }
   const Vec3 up_world = in.T_world_cam.rotation() * Vec3(0, -1, 0);
   const AssociationResult assoc = AssociateWithMap(states, candidates, registry_, up_world);
@@ -247,7 +253,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       // A static object is re-detected within a few decimetres; one that moved by more than a
       // metre is moving and must not anchor anything (DESIGN §2).
       if (const double moved = (o.T_world_obj.translation() - candidates[k].position).norm();
-          moved > options_.moving_threshold_m) {
+          moved > MovingThreshold(o.cls)) {
         if (!o.moving) spdlog::debug("objects: object {} moved {:.2f} m: moving", o.id, moved);
         o.moving = true;
         o.T_world_obj = in.T_world_cam * T_cam_box[k];

@@ -47,11 +47,15 @@ struct FrontEndOptions {
   /// the road (cars came out ~20 % too big and ~0.2 m too low on the fisheye preset).
   double ground_clearance_m = 0.15;
   int max_points_per_task = 250;  ///< surface-term points per observation (subsampled)
-  /// A static object is re-detected within decimetres: one farther than this from its box has
-  /// moved (flagged moving). An object whose box still holds LiDAR points of the keyframe has
-  /// not moved, so it takes only candidates within this radius instead of r_c (≈ 4.9 m for
-  /// cars, which reaches the next car of a parked row and made such a car "move" onto it).
+  /// A static object is re-detected within decimetres: one farther than
+  /// min(moving_threshold_m, moving_fraction × r_c) from its box has moved (flagged moving). The
+  /// fraction keeps a walking pedestrian (≈ 0.4 m per keyframe, r_c ≈ 0.9 m) from leaving its
+  /// radius before it counts as moving (it then became a duplicate). An object whose box still
+  /// holds LiDAR points of the keyframe has not moved, so it takes only candidates within that
+  /// distance instead of r_c (≈ 4.9 m for cars, which reaches the next car of a parked row and
+  /// made such a car "move" onto it).
   double moving_threshold_m = 1.0;
+  double moving_fraction = 0.4;
   /// LiDAR points of the keyframe (above the ground clearance) in an object's box that say it
   /// is still there.
   int occupied_min_points = 5;
@@ -107,6 +111,9 @@ class ObjectFrontEnd {
   const ClassRegistry& registry() const { return registry_; }
 
  private:
+  /// Distance beyond which a re-detected object of class `cls` has moved (see the options).
+  double MovingThreshold(const std::string& cls) const;
+
   struct ObjectRecord {  // front-end bookkeeping per object (not map state)
     int version = 0;
     int observations_since_task = 0;
