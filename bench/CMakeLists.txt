@@ -47,6 +47,10 @@ target_compile_definitions(bench_reconstruction PRIVATE DSPSLAM_SOURCE_DIR="${PR
 add_executable(render_objects render_objects.cc)
 target_link_libraries(render_objects PRIVATE dspslam_io dspslam_shape opencv_imgcodecs nlohmann_json::nlohmann_json)
 
+# Classical LiDAR detector on KITTI scans: boxes drawn into image_02 and a bird's-eye view.
+add_executable(render_detections render_detections.cc)
+target_link_libraries(render_detections PRIVATE dspslam_detect dspslam_io opencv_imgcodecs opencv_imgproc)
+
 # Objects: the paper's efficiency table, SR vs AR, cars vs multi-class (a plain program).
 add_executable(bench_objects bench_objects.cc)
 target_link_libraries(bench_objects PRIVATE dspslam_runner)

@@ -1,1 +1,1 @@
-dspslam_module(detect DEPS lidar LIBS opencv_core opencv_imgproc opencv_dnn)
+dspslam_module(detect DEPS lidar LIBS opencv_core opencv_imgproc opencv_dnn TEST_LIBS dspslam_io)

@@ -7,6 +7,7 @@
 #include <random>
 #include <stdexcept>
 
+#include <spdlog/spdlog.h>
 #include <opencv2/core.hpp>
 
 namespace dspslam::detect {
@@ -114,6 +115,32 @@ void Extend(double* lo, double* hi, double target) {
   }
 }
 
+/// Returns per square degree over the part of the field of view the scan covers: the occupied
+/// 1° azimuth bins times the elevation span (0.1 % and 99.9 % quantiles, robust to stray
+/// points). Rays without a return (sky, beyond max_range) lower it, which only errs towards the
+/// sparser sensor. An even sample of every 8th point: the angles cost more than the rest.
+double PointDensity(const std::vector<Vec3>& pts) {
+  constexpr size_t kStride = 8;
+  if (pts.size() < 100 * kStride) return 0;
+  std::vector<double> el;
+  el.reserve(pts.size() / kStride + 1);
+  std::vector<uint8_t> az_bins(360, 0);
+  for (size_t i = 0; i < pts.size(); i += kStride) {
+    el.push_back(std::atan2(pts[i].z(), pts[i].head<2>().norm()) * 180.0 / kPi);
+    const int b = static_cast<int>(std::floor(std::atan2(pts[i].y(), pts[i].x()) * 180.0 / kPi));
+    az_bins[((b % 360) + 360) % 360] = 1;
+  }
+  const size_t lo = el.size() / 1000, hi = el.size() - 1 - el.size() / 1000;
+  std::nth_element(el.begin(), el.begin() + lo, el.end());
+  const double el_lo = el[lo];
+  std::nth_element(el.begin(), el.begin() + hi, el.end());
+  const double el_span = el[hi] - el_lo;
+  int az_span = 0;
+  for (uint8_t b : az_bins) az_span += b;
+  if (el_span <= 0 || az_span == 0) return 0;
+  return static_cast<double>(el.size() * kStride) / (el_span * az_span);
+}
+
 }  // namespace
 
 std::vector<ClassSizePrior> DefaultClassSizePriors() {
@@ -127,6 +154,9 @@ std::vector<ClassSizePrior> DefaultClassSizePriors() {
       // Typical length and width: walking strides and hanging arms (the simulator's walkers
       // measure 0.8 × 0.45 m), wider than the torso a LiDAR mostly sees.
       {"pedestrian", {0.2, 0.3, 1.45}, {1.1, 0.75, 2.0}, {0.7, 0.5, 1.72}, true},
+      // Trucks as "bus": rigid box trucks from 5 m (a 7.5 t truck) to semi-trailers and road
+      // trains (EU limits: 18.75 m long, 2.55 m wide plus mirrors, 4 m high).
+      {"bus", {5.0, 2.1, 2.4}, {18.75, 2.7, 4.1}, {8.0, 2.5, 3.4}},
   };
 }
 
@@ -148,6 +178,12 @@ void LidarDetectorOptions::Check() const {
   require(cluster_max_height > ground_threshold, "cluster_max_height must be > ground_threshold");
   require(max_height >= cluster_max_height, "max_height must be >= cluster_max_height");
   require(max_vertical_gap >= 0, "max_vertical_gap must be >= 0");
+  require(structure_check_band >= 0, "structure_check_band must be >= 0");
+  require(min_footprint >= 0, "min_footprint must be >= 0");
+  require(fov_range_bin > 0, "fov_range_bin must be > 0");
+  require(fov_touch > 0, "fov_touch must be > 0");
+  require(fov_min_touching_bins >= 2, "fov_min_touching_bins must be >= 2");
+  require(fov_margin >= 0, "fov_margin must be >= 0");
   require(min_points >= 1, "min_points must be >= 1");
   require(max_cluster_extent > 0, "max_cluster_extent must be > 0");
   require(lshape_angle_step_deg > 0 && lshape_angle_step_deg <= 45,
@@ -170,6 +206,8 @@ void LidarDetectorOptions::Check() const {
   require(too_short_sigma_seen > 0, "too_short_sigma_seen must be > 0");
   require(occlusion_bin_deg > 0 && occlusion_bin_deg <= 10, "occlusion_bin_deg must be in (0, 10]");
   require(points_for_full_score > 0, "points_for_full_score must be > 0");
+  require(reference_point_density > 0, "reference_point_density must be > 0");
+  require(min_visible_fraction >= 0, "min_visible_fraction must be >= 0");
   require(min_score >= 0 && min_score <= 1, "min_score must be in [0, 1]");
   require(mask_vote_weight >= 0 && mask_vote_weight <= 1, "mask_vote_weight must be in [0, 1]");
   require(mask_vote_min_points >= 1, "mask_vote_min_points must be >= 1");
@@ -284,6 +322,36 @@ std::optional<GroundPlane> LidarDetector::FitGround(const std::vector<Vec3>& poi
   return plane;
 }
 
+std::optional<FovCeiling> LidarDetector::FitCeiling(const std::vector<Vec3>& points) const {
+  const LidarDetectorOptions& o = options_;
+  // The highest point of every range bin. Where the top beam hits something the bin's highest
+  // point lies on the top of the field of view; elsewhere below it. So the top is the upper
+  // envelope line that the most bins touch.
+  const int n_bins = static_cast<int>(std::ceil(o.max_range / o.fov_range_bin));
+  std::vector<double> top(n_bins, -1e18);
+  for (const Vec3& p : points) {
+    const int b = static_cast<int>(p.head<2>().norm() / o.fov_range_bin);
+    if (b >= 0 && b < n_bins) top[b] = std::max(top[b], p.z());
+  }
+  std::vector<std::pair<double, double>> bins;  // (range of the highest point's bin, its z)
+  for (int b = 0; b < n_bins; ++b) {
+    if (top[b] > -1e17) bins.emplace_back((b + 0.5) * o.fov_range_bin, top[b]);
+  }
+  if (static_cast<int>(bins.size()) < o.fov_min_touching_bins) return std::nullopt;
+  FovCeiling best;
+  // Slopes of −30° … +30° in 0.05° steps: beyond, a sensor's top beam sees no objects anyway.
+  for (int k = -600; k <= 600; ++k) {
+    const double slope = std::tan(k * 0.05 * kPi / 180.0);
+    double z0 = -1e18;
+    for (const auto& [r, z] : bins) z0 = std::max(z0, z - slope * r);
+    int touching = 0;
+    for (const auto& [r, z] : bins) touching += z0 + slope * r - z < o.fov_touch;
+    if (touching > best.touching_bins) best = {z0, slope, touching};
+  }
+  if (best.touching_bins < o.fov_min_touching_bins) return std::nullopt;
+  return best;
+}
+
 std::vector<Detection3D> LidarDetector::Detect(const lidar::LidarScan& scan,
                                                const PointMaskClass& mask_class,
                                                LidarDetectorStats* stats) const {
@@ -353,6 +421,8 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
     std::nth_element(v, v + k / 4, v + k);
     return v[k / 4];
   };
+  st.ceiling = FitCeiling(pts);
+  st.point_density = PointDensity(pts);
   st.ground_ms = MsSince(t0);
 
   // ---- 2. clustering on a bird's-eye grid
@@ -370,10 +440,13 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
     return ((b % n_bins) + n_bins) % n_bins;
   };
   std::vector<float> nearest(n_bins, 1e9f);
+  const double max_kept = o.max_height + o.structure_check_band;
   for (size_t i = 0; i < pts.size(); ++i) {
-    if (height[i] < o.ground_threshold || height[i] > o.max_height) continue;
-    float& r = nearest[bin_of(std::atan2(pts[i].y(), pts[i].x()))];
-    r = std::min(r, static_cast<float>(pts[i].head<2>().norm()));
+    if (height[i] < o.ground_threshold || height[i] > max_kept) continue;
+    if (height[i] <= o.max_height) {
+      float& r = nearest[bin_of(std::atan2(pts[i].y(), pts[i].x()))];
+      r = std::min(r, static_cast<float>(pts[i].head<2>().norm()));
+    }
     const int c = grid.Index(pts[i].x(), pts[i].y());
     cell_of[i] = c;
     ++start[c + 1];
@@ -428,7 +501,7 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
   std::vector<Detection3D> out;
   const double tan_vres = std::tan(o.vertical_resolution_deg * kPi / 180.0);
   std::vector<Vec2> means;
-  std::vector<float> high;
+  std::vector<int> high;
   std::vector<int> low_points;
   for (size_t k = 0; k + 1 < cluster_start.size(); ++k) {
     means.clear();
@@ -452,7 +525,7 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
           top = std::max(top, height[i]);
           low_points.push_back(i);
         } else {
-          high.push_back(height[i]);
+          high.push_back(i);
         }
       }
       if (n > 0) means.push_back(sum / n);
@@ -462,10 +535,28 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
     ++st.clusters;
     if (o.cluster_cell * std::hypot(ix1 - ix0 + 1, iy1 - iy0 + 1) > o.max_cluster_extent) continue;
     // Points above the connecting band continue the cluster's top only without a gap.
-    std::sort(high.begin(), high.end());
-    for (float h : high) {
-      if (h - top > o.max_vertical_gap) break;
-      top = std::max(top, h);
+    std::sort(high.begin(), high.end(), [&](int i, int j) { return height[i] < height[j]; });
+    std::vector<int> top_points = low_points;  // the points up to the top, for the FOV test
+    for (int i : high) {
+      if (height[i] - top > o.max_vertical_gap) break;
+      top = std::max(top, height[i]);
+      top_points.push_back(i);
+    }
+    if (top > o.max_height) {
+      // It rises above any vehicle without a gap: a wall, pillar, tree or pole.
+      spdlog::trace("lidar detector: cluster {} at cell {} rises above {:.1f} m: a structure", k,
+                    cluster_cells[cluster_start[k]], o.max_height);
+      continue;
+    }
+    // Cut off by the top of the field of view: the object may be taller than seen.
+    bool cut_off = false;
+    if (st.ceiling) {
+      for (int i : top_points) {
+        if (pts[i].z() > st.ceiling->ZAt(pts[i].head<2>().norm()) - o.fov_margin) {
+          cut_off = true;
+          break;
+        }
+      }
     }
     Vec2 centroid = Vec2::Zero();
     for (const Vec2& m : means) centroid += m;
@@ -495,6 +586,25 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
 
     Rect r = FitLShape(means, o.lshape_angle_step_deg * kPi / 180.0, o.lshape_min_distance);
     const double ext1 = r.hi1 - r.lo1, ext2 = r.hi2 - r.lo2;
+    double footprint = 0;  // the longer side of the points' footprint
+    {
+      // Thin: the footprint of the points themselves (the cell means shrink it by up to a cell).
+      const Vec2 e1(std::cos(r.theta), std::sin(r.theta)), e2(-e1.y(), e1.x());
+      double lo1 = 1e18, hi1 = -1e18, lo2 = 1e18, hi2 = -1e18;
+      for (int i : low_points) {
+        const Vec2 q = pts[i].head<2>();
+        lo1 = std::min(lo1, e1.dot(q));
+        hi1 = std::max(hi1, e1.dot(q));
+        lo2 = std::min(lo2, e2.dot(q));
+        hi2 = std::max(hi2, e2.dot(q));
+      }
+      footprint = std::max(hi1 - lo1, hi2 - lo2);
+      if (footprint < o.min_footprint) {
+        spdlog::trace("lidar detector: cluster at ({:.2f}, {:.2f}) is thin ({:.2f} x {:.2f} m)",
+                      centroid.x(), centroid.y(), hi1 - lo1, hi2 - lo2);
+        continue;
+      }
+    }
 
     // 2D mask vote: shares of an even sample of the cluster's points.
     std::vector<double> share(o.classes.size(), 0.0);
@@ -516,15 +626,25 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
     }
 
     const double allowance = range * tan_vres;
-    const double point_factor = 1.0 - std::exp(-n_low / o.points_for_full_score);
-    auto lw_factor = [&](double v, double lo, double hi) {
+    const double n0 =
+        o.points_for_full_score * std::max(1.0, st.point_density / o.reference_point_density);
+    const double point_factor = 1.0 - std::exp(-n_low / n0);
+    // The extent along an axis is measured by the faces parallel to it, which the sensor sees
+    // only from outside their slab: a car straight ahead shows its rear and roof, and its depth
+    // ends where the roof drops to the hood, not at its front. Within side_slab_margin of the
+    // slab the faces are seen too grazing to count.
+    constexpr double kSideSlabMargin = 0.3;
+    const bool faces_seen1 = r.lo2 > kSideSlabMargin || r.hi2 < -kSideSlabMargin;
+    const bool faces_seen2 = r.lo1 > kSideSlabMargin || r.hi1 < -kSideSlabMargin;
+    auto lw_factor = [&](double v, double lo, double hi, bool faces_seen) {
       if (v > hi) return Gauss(v - hi, o.too_long_sigma + 0.05 * hi);
-      const bool seen = v >= o.min_face_extent && !occluded;
+      const bool seen = v >= o.min_face_extent && !occluded && faces_seen;
       if (v < lo) return Gauss(lo - v, (seen ? o.too_short_sigma_seen : o.too_short_sigma) * lo);
       return 1.0;
     };
     auto h_factor = [&](double v, double lo, double hi) {
       if (v > hi) return Gauss(v - hi, o.height_sigma);
+      if (cut_off) return 1.0;  // the observed height is a lower bound
       if (v < lo - allowance) return Gauss(lo - allowance - v, o.height_sigma);
       return 1.0;
     };
@@ -533,11 +653,14 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
     bool length_on_axis1 = true;
     for (size_t c = 0; c < o.classes.size(); ++c) {
       const ClassSizePrior& p = o.classes[c];
+      if (footprint < o.min_visible_fraction * p.min_lwh.y()) continue;
       const double fh = h_factor(h_obs, p.min_lwh.z(), p.max_lwh.z());
       for (int a = 0; a < 2; ++a) {
         const double ol = a == 0 ? ext1 : ext2, ow = a == 0 ? ext2 : ext1;
-        double s = lw_factor(ol, p.min_lwh.x(), p.max_lwh.x()) *
-                   lw_factor(ow, p.min_lwh.y(), p.max_lwh.y()) * fh * point_factor;
+        const bool seen_l = a == 0 ? faces_seen1 : faces_seen2;
+        const bool seen_w = a == 0 ? faces_seen2 : faces_seen1;
+        double s = lw_factor(ol, p.min_lwh.x(), p.max_lwh.x(), seen_l) *
+                   lw_factor(ow, p.min_lwh.y(), p.max_lwh.y(), seen_w) * fh * point_factor;
         if (ol < ow) s *= 0.98;  // when both fit, the longer observed side is the length
         if (vote) s = (1 - o.mask_vote_weight) * s + o.mask_vote_weight * share[c];
         if (s > best) {
@@ -547,6 +670,12 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
         }
       }
     }
+    spdlog::trace(
+        "lidar detector: cluster at ({:.2f}, {:.2f}) {} points, extents {:.2f} x {:.2f}, height "
+        "{:.2f}{}{}, heading {:.0f}°, sides seen {}{}: {} {:.2f}",
+        centroid.x(), centroid.y(), n_low, ext1, ext2, h_obs, occluded ? " occluded" : "",
+        cut_off ? " cut off" : "", r.theta * 180 / kPi, int(faces_seen1), int(faces_seen2),
+        o.classes[best_class].cls, best);
     if (best < o.min_score) continue;
 
     // Complete a box seen too short to the class's typical size, away from the sensor.
@@ -566,7 +695,9 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
     const double l = length_on_axis1 ? r.hi1 - r.lo1 : r.hi2 - r.lo2;
     const double w = length_on_axis1 ? r.hi2 - r.lo2 : r.hi1 - r.lo1;
     // The top may lie between two beams: grow a short box by up to one beam gap.
-    const double h = h_obs >= p.min_lwh.z()
+    // Cut off by the field of view: the class's typical height (the top was not seen).
+    const double h = cut_off ? std::max(h_obs, p.typical_lwh.z())
+                     : h_obs >= p.min_lwh.z()
                          ? h_obs
                          : std::max(h_obs, std::min(p.typical_lwh.z(), h_obs + allowance));
     Detection3D d;

@@ -25,6 +25,13 @@
 //     the depth of a one-face ("I") view or an occluded cluster is a lower bound and costs
 //     little. The top may fall between two beams: a range-dependent allowance. The box is
 //     completed to the class's typical size away from the sensor when seen too short;
+//     Before scoring, clusters that rise without a gap above max_height (walls, pillars, trees)
+//     and clusters narrower than min_footprint (poles, posts) are dropped. A cluster whose top
+//     touches the top of the sensor's field of view (estimated per scan, see FitCeiling) is
+//     "cut off": its height is a lower bound and its box gets the class's typical height. A
+//     side's extent counts as seen only when the sensor is outside the slab of the faces that
+//     show it (a car straight ahead shows its rear, not its length). The point factor scales
+//     with the scan's angular density (reference_point_density);
 //  5. optionally a class vote from 2D instance masks: the share of the cluster's points that
 //     project into masks of each class, mixed into the score with mask_vote_weight.
 // Boxes are in the LiDAR frame of the input points (deskew them first for motion-free boxes).
@@ -57,7 +64,9 @@ struct ClassSizePrior {
 };
 
 /// car, bus, motorcycle, pedestrian: the parameter ranges of docs/shape_families.md with small
-/// margins (pedestrian length = torso plus stride and feet).
+/// margins (pedestrian length = torso plus stride and feet); plus a second "bus" range for trucks
+/// (box trucks, tankers, semi-trailers: the class registry has no truck, and the bus is the
+/// nearest shape).
 std::vector<ClassSizePrior> DefaultClassSizePriors();
 
 struct LidarDetectorOptions {
@@ -75,18 +84,35 @@ struct LidarDetectorOptions {
   uint64_t seed = 1;                   ///< RANSAC sampling: same seed, same boxes
 
   // Clustering (step 2).
-  double cluster_cell = 0.2;         ///< m: bird's-eye grid cell
-  double cluster_gap = 0.2;          ///< m: cells this close join (at least the 8 neighbours) ...
-  double cluster_gap_per_m = 0.02;   ///< ... plus this per metre of range (sparser far away)
-  double cluster_max_height = 2.2;   ///< m above ground: only points below connect cells
-  double max_height = 4.0;           ///< m above ground: higher points are ignored
+  double cluster_cell = 0.2;        ///< m: bird's-eye grid cell
+  double cluster_gap = 0.2;         ///< m: cells this close join (at least the 8 neighbours) ...
+  double cluster_gap_per_m = 0.02;  ///< ... plus this per metre of range (sparser far away)
+  double cluster_max_height = 2.2;  ///< m above ground: only points below connect cells
+  double max_height = 4.0;  ///< m above ground: higher points only tell structures (see below)
+  /// m above max_height: points up to this much higher are kept to find structures. A cluster
+  /// whose points continue without a gap (max_vertical_gap) above max_height is a wall, pillar,
+  /// tree or pole, not a vehicle (trucks are at most 4 m tall).
+  double structure_check_band = 1.0;
   double max_vertical_gap = 0.6;     ///< m: a higher point extends a cluster's top within this gap
   int min_points = 8;                ///< clusters with fewer (low) points are dropped
-  double max_cluster_extent = 16.0;  ///< m: clusters with a larger footprint diagonal are dropped
+  double max_cluster_extent = 20.0;  ///< m: clusters with a larger footprint diagonal are dropped
+  /// m: clusters whose footprint is narrower than this along both axes are poles, posts or
+  /// trunks (a pedestrian's shoulders span 0.36 m), not objects.
+  double min_footprint = 0.25;
 
   // L-shape fitting (step 3).
   double lshape_angle_step_deg = 1.0;  ///< heading search step over [0°, 90°)
   double lshape_min_distance = 0.02;   ///< m: d0 of the closeness criterion (caps one point's say)
+
+  // Field of view (step 4). A sensor with a low top beam (the HDL-64E's +2°, 1.73 m high, sees
+  // only ~2.1 m above the road at 5 m) cuts off tall objects: their observed height is a lower
+  // bound. The top of the field of view is estimated from every scan as the upper envelope
+  // z = z0 + t · range of the points (the beams of a multi-laser head do not share one origin,
+  // hence z0), the line touched by the most range bins.
+  double fov_range_bin = 0.5;      ///< m: range bins of the envelope fit
+  double fov_touch = 0.05;         ///< m: bins whose highest point is this close touch the line
+  int fov_min_touching_bins = 10;  ///< fewer touching bins: no estimate (nothing is cut off)
+  double fov_margin = 0.12;        ///< m: a cluster point this close to the envelope is cut off
 
   // Classes (step 4).
   std::vector<ClassSizePrior> classes = DefaultClassSizePriors();  ///< the classes to detect
@@ -97,8 +123,16 @@ struct LidarDetectorOptions {
   double too_short_sigma = 1.5;         ///< × the min: falloff below for a hidden or occluded side
   double occlusion_bin_deg = 0.5;       ///< azimuth bins of the occlusion test beside a cluster
   double height_sigma = 0.12;           ///< m: falloff of the height outside its range
-  double points_for_full_score = 15.0;  ///< n0 of the point factor 1 − exp(−n / n0)
-  double min_score = 0.3;               ///< weaker boxes are dropped
+  double points_for_full_score = 15.0;  ///< n0 of the point factor 1 − exp(−n / n0) ...
+  /// ... at this angular density of returns (points per square degree of the field of view; the
+  /// simulator's 32 beams over 40° and 0.2° steps give 3.9). A denser sensor (the HDL-64E: ~12)
+  /// puts proportionally more points on an object, so n0 grows with the scan's measured density:
+  /// a fragment of 8 points is a whole pedestrian at 30 m to the 32-beam sensor, not to a 64-beam.
+  double reference_point_density = 3.9;
+  /// × the class's min width: a cluster whose longer footprint side is shorter is no object of
+  /// the class, even when occluded (a 0.2 m patch is no bus).
+  double min_visible_fraction = 0.5;
+  double min_score = 0.3;  ///< weaker boxes are dropped
 
   // 2D mask vote (step 5).
   double mask_vote_weight = 0.5;  ///< score = (1 − w) · size score + w · mask share of the class
@@ -126,6 +160,13 @@ struct GroundPlane {
   double HeightAbove(const geometry::Vec3& p) const { return p.z() - (a * p.x() + b * p.y() + c); }
 };
 
+/// The top of the sensor's field of view: z = z0 + slope · horizontal range (LiDAR frame).
+struct FovCeiling {
+  double z0 = 0, slope = 0;
+  int touching_bins = 0;
+  double ZAt(double range) const { return z0 + slope * range; }
+};
+
 /// What one Detect call did (for benchmarks and tests).
 struct LidarDetectorStats {
   int input_points = 0;
@@ -134,6 +175,8 @@ struct LidarDetectorStats {
   int boxes = 0;
   double ground_ms = 0, cluster_ms = 0, fit_ms = 0;  ///< wall time of steps 1, 2, 3–5
   std::optional<GroundPlane> plane;
+  std::optional<FovCeiling> ceiling;  ///< nullopt: no top of the field of view in sight
+  double point_density = 0;           ///< returns per square degree of the field of view
 };
 
 class LidarDetector {
@@ -152,6 +195,9 @@ class LidarDetector {
 
   /// Step 1 alone; nullopt when fewer than 3 seeds or no hypothesis is flat enough.
   std::optional<GroundPlane> FitGround(const std::vector<geometry::Vec3>& points) const;
+
+  /// The top of the field of view; nullopt when fewer than fov_min_touching_bins touch it.
+  std::optional<FovCeiling> FitCeiling(const std::vector<geometry::Vec3>& points) const;
 
   const LidarDetectorOptions& options() const { return options_; }
 

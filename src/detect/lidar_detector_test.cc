@@ -13,9 +13,13 @@
 
 #include <opencv2/core.hpp>
 
+#include "io/lidar_bin.h"
+#include "testing/test_support.h"
+
 namespace dspslam::detect {
 namespace {
 
+using geometry::Vec2;
 using geometry::Vec3;
 constexpr double kPi = std::numbers::pi;
 constexpr double kSensorHeight = 1.95;
@@ -263,6 +267,76 @@ TEST(LidarDetectorOptions, CheckNamesTheField) {
   o = LidarDetectorOptions();
   o.mask_vote_weight = 2;
   EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
+// Real HDL-64E scan (KITTI raw, frame 40 of ../shared/data/kitti_raw_0052_78: a traffic queue
+// under a bridge). The expected places were measured on the scan's points (non-ground: more than
+// 0.3 m above the plane z = 0.017 x − 0.001 y − 1.811 the detector fits there):
+//  - the grey VW straight ahead: points at x 5.05 … 8.07, y −1.06 … 0.50 (its rear face at 5.05 m;
+//    the hood is hidden behind the roof). A 4.2–4.8 m car there has its centre at x ≈ 5.05 + 2.2,
+//    y ≈ −0.28;
+//  - the tanker on the right: its left side at x 3.17 … 12.96, y −2.46 (to −5.0 with the wheels
+//    and the frame), up to the top of the field of view (2.2 m above the road there: the HDL-64E
+//    sees at most 2° up);
+//  - a thin post at (8.03, 0.57), 11 points 1.0–1.1 m above the ground (the rest hidden by the VW).
+// Before the field-of-view, post and density checks the tanker was dropped (too low for a bus),
+// the post was a motorcycle and far posts became buses and pedestrians.
+TEST(LidarDetectorKitti, Frame40QueueUnderTheBridge) {
+  DSPSLAM_SHARED_DATA_OR_SKIP(root, "kitti_raw_0052_78");
+  std::vector<Vec3> points;
+  for (const lidar::LidarPoint& p :
+       io::ReadLidarBin(root / "velodyne_points/data/0000000040.bin", io::kKittiFloatsPerPoint)) {
+    points.emplace_back(p.x, p.y, p.z);
+  }
+  const LidarDetector detector;
+  LidarDetectorStats stats;
+  const std::vector<Detection3D> boxes = detector.Detect(points, {}, &stats);
+  ASSERT_TRUE(stats.plane.has_value());
+  // The sensor is 1.73 m above the road.
+  EXPECT_NEAR(stats.plane->c, -1.73, 0.15);
+  ASSERT_TRUE(stats.ceiling.has_value());
+
+  const Vec3 vw_rear(5.05, -0.28, 0);
+  const Detection3D* vw = nullptr;
+  for (const Detection3D& d : boxes) {
+    if (d.cls == "car" &&
+        (d.centre.head<2>() - Vec2(vw_rear.x() + 2.2, vw_rear.y())).norm() < 1.0) {
+      vw = &d;
+    }
+  }
+  ASSERT_NE(vw, nullptr) << "no car box within 1 m of the car ahead";
+  // Completed away from the sensor: the near edge stays at the rear face.
+  double near_x = 1e9;
+  for (const geometry::Vec2& c : vw->FootprintCorners()) near_x = std::min(near_x, c.x());
+  EXPECT_NEAR(near_x, vw_rear.x(), 0.4);
+
+  const Detection3D* tanker = nullptr;
+  for (const Detection3D& d : boxes) {
+    if (d.cls == "bus" && d.Contains(Vec3(8.0, -3.2, -1.0), 0.2) &&
+        d.Contains(Vec3(4.0, -3.2, -1.0), 0.5)) {
+      tanker = &d;
+    }
+  }
+  ASSERT_NE(tanker, nullptr) << "the tanker on the right is not a large vehicle";
+  EXPECT_GE(tanker->dimensions.x(), 8.0);
+  EXPECT_NEAR(tanker->centre.y(), -3.8, 0.6);
+
+  for (const Detection3D& d : boxes) {
+    SCOPED_TRACE(d.cls + " at " + std::to_string(d.centre.x()) + ", " +
+                 std::to_string(d.centre.y()));
+    // No pedestrian (or anything small) on the post.
+    if (d.cls == "pedestrian" || d.cls == "motorcycle") {
+      EXPECT_GT((d.centre.head<2>() - Vec2(8.03, 0.57)).norm(), 1.5);
+    }
+    // Nothing above the vehicles (the bridge, trees): box tops at most 4.2 m above the road.
+    const double ground =
+        stats.plane->a * d.centre.x() + stats.plane->b * d.centre.y() + stats.plane->c;
+    EXPECT_LE(d.centre.z() + 0.5 * d.dimensions.z() - ground, 4.2);
+    // The posts, pillars and trees beside the road (15–35 m to the side) are no objects.
+    EXPECT_LT(std::abs(d.centre.y()), 15.0);
+  }
+  // Every box of this scan is a vehicle: there is nobody on foot in the queue.
+  for (const Detection3D& d : boxes) EXPECT_NE(d.cls, "pedestrian");
 }
 
 }  // namespace
