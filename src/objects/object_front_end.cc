@@ -176,8 +176,8 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
         !o.moving && PointsInBox(points_lidar, T_lidar_world * o.T_world_obj, o.dimensions,
                                  options_.ground_clearance_m,
                                  options_.occupied_min_points) >= options_.occupied_min_points;
-    states.push_back(
-        {o.id, o.cls, o.T_world_obj.translation(), true, occupied ? MovingThreshold(o.cls) : 0.0});
+    states.push_back({o.id, o.cls, o.T_world_obj.translation(), true,
+                      occupied ? 0.5 * registry_.Get(o.cls).length_m : 0.0});
   }
   const Vec3 up_world = in.T_world_cam.rotation() * Vec3(0, -1, 0);
   const AssociationResult assoc = AssociateWithMap(states, candidates, registry_, up_world);
