@@ -8,6 +8,7 @@
 #include "camera/mask_rectification.h"
 #include "core/timing.h"
 #include "objects/map_association.h"
+#include "objects/mask_rays.h"
 #include "objects/matching_2d3d.h"
 #include "shape/box_init.h"
 
@@ -123,9 +124,9 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   for (const detect::Detection2D& d : in.detections_2d) {
     if (registry_.Passes(d)) dets2d.push_back(d);
   }
+  const camera::CameraModel& projection =
+      virtual_ ? static_cast<const camera::CameraModel&>(virtual_->pinhole()) : *camera_;
   if (!dets2d.empty() && !dets3d.empty()) {
-    const camera::CameraModel& projection =
-        virtual_ ? static_cast<const camera::CameraModel&>(virtual_->pinhole()) : *camera_;
     if (virtual_) {
       for (detect::Detection2D& d : dets2d)
         d.mask = camera::RectifyMaskByContour(d.mask, *virtual_);
@@ -199,6 +200,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     ob.has_mask = mask_of[k] >= 0;
     return ob;
   };
+  cv::Mat any_mask;  // every instance of the frame, for the background rays (built when needed)
   auto make_task = [&](map::ObjectId id, int k) {
     ObjectRecord& rec = records_[id];
     ReconstructionTask task;
@@ -218,13 +220,23 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     const std::vector<Vec3>& pts = box_points[k];
     const size_t step = std::max<size_t>(1, pts.size() / options_.max_points_per_task);
     for (size_t i = 0; i < pts.size(); i += step) obs.points.push_back(pts[i]);
-    rec.views.push_back({in.T_world_cam, obs.points});
+    // With a mask, the view's render-term rays too (the paper's mask term); without one the
+    // object is fitted by the surface term alone.
+    if (mask_of[k] >= 0) {
+      if (any_mask.empty()) {
+        any_mask = cv::Mat::zeros(dets2d[mask_of[k]].mask.size(), CV_8U);
+        for (const detect::Detection2D& d : dets2d) {
+          if (d.mask.size() == any_mask.size()) any_mask.setTo(255, d.mask);
+        }
+      }
+      obs.rays = MaskRays(pts, dets2d[mask_of[k]].mask, any_mask, projection, options_.rays);
+    }
+    rec.views.push_back({in.T_world_cam, std::move(obs)});
     while (static_cast<int>(rec.views.size()) > options_.max_views) rec.views.pop_front();
     const SE3 T_ref_world = in.T_world_cam.Inverse();
-    for (const auto& [T_world_cam, points] : rec.views) {
-      shape::ShapeObservation view;
+    for (const auto& [T_world_cam, seen] : rec.views) {
+      shape::ShapeObservation view = seen;
       view.T_ref_cam = T_ref_world * T_world_cam;
-      view.points = points;
       task.problem.observations.push_back(std::move(view));
     }
     task.problem.up_ref = Vec3(0, -1, 0);  // the camera's up

@@ -18,6 +18,7 @@
 #include "detect/lidar_detector.h"
 #include "map/map.h"
 #include "objects/class_registry.h"
+#include "objects/mask_rays.h"
 #include "objects/reconstruction_pool.h"
 
 namespace dspslam::objects {
@@ -47,6 +48,8 @@ struct FrontEndOptions {
   /// the road (cars came out ~20 % too big and ~0.2 m too low on the fisheye preset).
   double ground_clearance_m = 0.15;
   int max_points_per_task = 250;  ///< surface-term points per observation (subsampled)
+  /// Render-term rays per view of an object with a mask (0 and 0: the surface term only).
+  MaskRayOptions rays;
   /// A static object is re-detected within decimetres: one farther than
   /// min(moving_threshold_m, moving_fraction × r_c) from its box has moved (flagged moving). The
   /// fraction keeps a walking pedestrian (≈ 0.4 m per keyframe, r_c ≈ 0.9 m) from leaving its
@@ -124,7 +127,8 @@ class ObjectFrontEnd {
     std::chrono::steady_clock::time_point observed;      // keyframe hand-over, latest version
     std::chrono::steady_clock::time_point task_created;  // of the latest version
     geometry::SE3 T_world_ref;                           // reference camera of the last task
-    std::deque<std::pair<geometry::SE3, std::vector<geometry::Vec3>>> views;  // T_world_cam, points
+    // Recent views: T_world_cam and what that camera saw (points, mask rays; T_ref_cam unset).
+    std::deque<std::pair<geometry::SE3, shape::ShapeObservation>> views;
   };
 
   std::shared_ptr<const camera::CameraModel> camera_;
