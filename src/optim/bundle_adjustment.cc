@@ -1,7 +1,5 @@
 #include "optim/bundle_adjustment.h"
 
-#include <ceres/numeric_diff_cost_function.h>
-
 #include <ceres/loss_function.h>
 #include <ceres/ordered_groups.h>
 #include <ceres/problem.h>
@@ -14,6 +12,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "optim/object_edge.h"
 #include "optim/reprojection_cost.h"
 #include "optim/se3_manifold.h"
 
@@ -23,19 +22,6 @@ namespace {
 void Require(bool ok, const char* field, const char* what) {
   if (!ok) throw std::invalid_argument(std::string("BaOptions.") + field + " " + what);
 }
-
-// e = Log(Z⁻¹ · T_cam_world · T_world_obj) · √information. Numeric central differences over
-// the stored 7 numbers (Ceres chains them with the manifold's Plus Jacobian): a handful of
-// objects per window, so the cost of the numeric Jacobian is negligible next to the points.
-struct ObjectEdge {
-  geometry::SE3 Z_inv;
-  double sqrt_information = 1.0;
-  bool operator()(const double* cam, const double* obj, double* r) const {
-    const geometry::Vec6 e = (Z_inv * ParametersToPose(cam) * ParametersToPose(obj)).Log();
-    for (int i = 0; i < 6; ++i) r[i] = sqrt_information * e[i];
-    return true;
-  }
-};
 
 void CheckProblem(const BaProblem& p) {
   for (size_t i = 0; i < p.object_observations.size(); ++i) {
@@ -102,18 +88,13 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
   std::vector<std::unique_ptr<ceres::CostFunction>> object_costs(num_obj_obs);
   std::vector<uint8_t> use_object(num_obj_obs, 1);
   for (size_t i = 0; i < num_obj_obs; ++i) {
-    // Ceres' NumericDiffCostFunction takes its functor as a raw pointer and owns it.
-    object_costs[i] = std::make_unique<
-        ceres::NumericDiffCostFunction<ObjectEdge, ceres::CENTRAL, 6, kPoseSize, kPoseSize>>(
-        std::make_unique<ObjectEdge>(
-            ObjectEdge{ba.object_observations[i].T_cam_obj.Inverse(), sqrt_info})
-            .release());
+    object_costs[i] = MakeObjectEdgeCost(ba.object_observations[i].T_cam_obj, sqrt_info);
   }
   auto object_chi2_of = [&](size_t i) {
     const BaObjectObservation& o = ba.object_observations[i];
     double r[6];
-    ObjectEdge{o.T_cam_obj.Inverse(), sqrt_info}(poses[o.keyframe].data(), objects[o.object].data(),
-                                                 r);
+    ObjectEdgeResidual(o.T_cam_obj, sqrt_info, poses[o.keyframe].data(), objects[o.object].data(),
+                       r);
     double chi2 = 0;
     for (double v : r) chi2 += v * v;
     return chi2;
