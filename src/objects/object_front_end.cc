@@ -262,8 +262,8 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     std::optional<map::MapObject> object;
     map_->EditObject(a.object_id, [&](map::MapObject& o) {
       o.observations.push_back(obs);
-      // A static object is re-detected within a few decimetres; one that moved by more than a
-      // metre is moving and must not anchor anything (DESIGN §2).
+      // A static object is re-detected within a few decimetres; one that moved farther
+      // (MovingThreshold) is moving and must not anchor anything (DESIGN §2).
       if (const double moved = (o.T_world_obj.translation() - candidates[k].position).norm();
           moved > MovingThreshold(o.cls)) {
         if (!o.moving) spdlog::debug("objects: object {} moved {:.2f} m: moving", o.id, moved);
