@@ -38,11 +38,21 @@ AssociationResult AssociateWithMap(const std::vector<MapObjectState>& objects,
     for (std::size_t m = 0; m < objects.size(); ++m) {
       const MapObjectState& o = objects[m];
       if (object_done[m] || !eligible(o) || !registry.Has(o.cls)) continue;
-      const double radius = o.radius_m > 0 ? o.radius_m : registry.AssociationRadius(o.cls);
+      const bool gated = o.gate_half_extents.x() > 0 && o.gate_half_extents.y() > 0;
+      const double radius = registry.AssociationRadius(o.cls);
       for (int k = 0; k < nc; ++k) {
         if (!open[k] || candidates[k].cls != o.cls) continue;
         const double d = GroundPlaneDistance(o.position, candidates[k].position, up_world);
-        if (d < radius) pairs.emplace_back(d, m, k);
+        if (gated) {
+          const geometry::Vec3 q =
+              o.R_world_obj.transpose() * (candidates[k].position - o.position);
+          if (std::abs(q.x()) > o.gate_half_extents.x() ||
+              std::abs(q.y()) > o.gate_half_extents.y())
+            continue;
+        } else if (d >= radius) {
+          continue;
+        }
+        pairs.emplace_back(d, m, k);
       }
     }
     std::sort(pairs.begin(), pairs.end());

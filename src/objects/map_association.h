@@ -37,9 +37,13 @@ struct MapObjectState {
   /// recent keyframe); false for objects from before a tracking loss or elsewhere in the map,
   /// which only the second pass can find.
   bool tracked = true;
-  /// When > 0, the radius for this object instead of its class's (the front end narrows it
-  /// for an object known to be still in place, see FrontEndOptions::moving_threshold_m).
-  double radius_m = 0.0;
+  /// When both are > 0, the object takes only candidates whose ground-plane offset in its own
+  /// frame (x forward, y left; DESIGN §5) is within ±gate_half_extents, instead of its class's
+  /// radius: the front end sets it for an object known to be still in place (its box holds
+  /// LiDAR points), where a neighbour parked end to end or side by side is one length or one
+  /// width away while its own box centre may slide along its length.
+  geometry::Vec2 gate_half_extents = geometry::Vec2::Zero();
+  geometry::Mat3 R_world_obj = geometry::Mat3::Identity();  ///< its orientation (for the gate)
 };
 
 /// An object candidate of one keyframe.

@@ -128,6 +128,32 @@ TEST(MapAssociation, SecondPassRadiiPerClass) {
   EXPECT_THAT(f.new_objects, ElementsAre(0));
 }
 
+// An object whose box still holds LiDAR points is in place, and the front end narrows its gate
+// to its class's footprint in its own frame (±l_c/2 along, ±w_c/2 across). Motorcycles parked
+// side by side 0.97 m apart: with the round r_moto = 2.2 m the parked one whose own detection
+// was missed takes its neighbour's box; the footprint gate (±0.37 m across) does not, yet takes
+// a box centre that slid 0.9 m along the length.
+TEST(MapAssociation, FootprintGateOfAnObjectInPlace) {
+  // Heading along the world's z (forward), object y left = world −x, z up = world −y.
+  geometry::Mat3 R_world_obj;
+  R_world_obj << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  MapObjectState parked = Object(5, "motorcycle", Ground(0, 10));
+  const ClassRegistry registry = Registry(AssociationMode::kClassRadius);
+  const std::vector<ObjectCandidate> neighbour = {Candidate("motorcycle", Ground(0.97, 10))};
+  EXPECT_EQ(Associated(AssociateWithMap({parked}, neighbour, registry)),
+            (std::map<int, std::uint64_t>{{0, 5}}));  // round radius: wrong
+
+  const ClassOptions& c = registry.Get("motorcycle");
+  parked.gate_half_extents = geometry::Vec2(0.5 * c.length_m, 0.5 * c.width_m);
+  parked.R_world_obj = R_world_obj;
+  const AssociationResult gated = AssociateWithMap({parked}, neighbour, registry);
+  EXPECT_THAT(gated.associations, IsEmpty());
+  EXPECT_THAT(gated.new_objects, ElementsAre(0));
+  const std::vector<ObjectCandidate> slid = {Candidate("motorcycle", Ground(0.1, 10.9))};
+  EXPECT_EQ(Associated(AssociateWithMap({parked}, slid, registry)),
+            (std::map<int, std::uint64_t>{{0, 5}}));
+}
+
 TEST(MapAssociation, FirstPassTakesTheNearestSameClassCandidate) {
   const std::vector<MapObjectState> map = {Object(1, "car", Ground(0, 10)),
                                            Object(2, "car", Ground(6, 10))};

@@ -177,8 +177,15 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
         !o.moving && PointsInBox(points_lidar, T_lidar_world * o.T_world_obj, o.dimensions,
                                  options_.ground_clearance_m,
                                  options_.occupied_min_points) >= options_.occupied_min_points;
-    states.push_back({o.id, o.cls, o.T_world_obj.translation(), true,
-                      occupied ? 0.5 * registry_.Get(o.cls).length_m : 0.0});
+    MapObjectState state{o.id, o.cls, o.T_world_obj.translation(), true};
+    // The footprint gate is part of the class-aware association; the fixed-radius baseline of
+    // the ablation keeps its one radius for every object.
+    if (occupied && registry_.options().association == AssociationMode::kClassRadius) {
+      const ClassOptions& c = registry_.Get(o.cls);
+      state.gate_half_extents = geometry::Vec2(0.5 * c.length_m, 0.5 * c.width_m);
+      state.R_world_obj = o.T_world_obj.rotation();
+    }
+    states.push_back(state);
   }
   const Vec3 up_world = in.T_world_cam.rotation() * Vec3(0, -1, 0);
   const AssociationResult assoc = AssociateWithMap(states, candidates, registry_, up_world);

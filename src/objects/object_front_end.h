@@ -55,9 +55,11 @@ struct FrontEndOptions {
   /// fraction keeps a walking pedestrian (≈ 0.4 m per keyframe, r_c ≈ 0.9 m) from leaving its
   /// radius before it counts as moving (it then became a duplicate). An object whose box still
   /// holds LiDAR points of the keyframe has not moved, so it takes only candidates within half
-  /// its class's mean length l_c instead of r_c: the next object of a row parked end to end is a
-  /// length away, within r_c (≈ 4.9 m for cars), and made such a car "move" onto it; the box
-  /// centre of a long truck seen in part still moves by metres between keyframes.
+  /// its class's mean length l_c along its heading and half its mean width w_c across, instead
+  /// of r_c: the next object of a row parked end to end is a length away, one parked side by side
+  /// a width away, both within r_c (≈ 4.9 m for cars; such a car "moved" onto its neighbour, and
+  /// a motorcycle took its neighbour's boxes), while the box centre of a long truck seen in part
+  /// still slides by metres along its length between keyframes.
   double moving_threshold_m = 1.0;
   double moving_fraction = 0.4;
   /// LiDAR points of the keyframe (above the ground clearance) in an object's box that say it
