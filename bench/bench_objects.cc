@@ -21,14 +21,23 @@ int main(int argc, char** argv) {
   }
   const std::filesystem::path root = a["--sequence"];
   const std::string models = a.count("--models") ? a["--models"] : DSPSLAM_SOURCE_DIR;
-  std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7s %6s %7s\n", "classes", "mode", "detection ms",
-              "object latency ms (max)", "of it after the task (max)", "KF BA latency fr",
-              "objects", "FPS", "dropped");
-  for (const bool multi : {false, true}) {
-    for (const int workers : {0, 2}) {
-      std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
-      runner::RunOptions o;
-      o.system.mode = system::RunMode::kRealtime;
+  std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7s %6s %7s %10s\n", "classes", "mode",
+              "detection ms", "object latency ms (max)", "of it after the task (max)",
+              "KF BA latency fr", "objects", "FPS", "dropped", "BA ms");
+  // The first row runs without the object layer: the mapper's own keyframe cost, the floor of
+  // the keyframe BA latency.
+  struct Config {
+    const char* classes;
+    int workers;  // -1: no objects
+  };
+  for (const Config c : {Config{"none", -1}, Config{"cars", 0}, Config{"cars", 2},
+                         Config{"multi-class", 0}, Config{"multi-class", 2}}) {
+    const bool multi = std::string(c.classes) == "multi-class";
+    const int workers = c.workers;
+    std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+    runner::RunOptions o;
+    o.system.mode = system::RunMode::kRealtime;
+    if (workers >= 0) {
       o.system.objects = objects::ObjectsOptions{};
       o.system.objects->enabled = true;
       o.system.objects->decoder_dir = models;
@@ -40,24 +49,30 @@ int main(int argc, char** argv) {
       o.system.front_end.require_mask = true;
       o.detections_dir = root / "detections" / "2d";
       o.detections_3d_dir = root / "detections" / "3d";
-      const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, o);
-      const objects::FrontEndStats& s = out.object_stats;
-      const core::Summary det = core::Summarize(s.detection_ms);
-      const core::Summary lat = core::Summarize(s.object_latency_ms);
-      const core::Summary task = core::Summarize(s.task_latency_ms);
-      std::vector<double> frames;
-      for (const mapping::MappingTimes& m : out.mapping) frames.push_back(m.latency_frames);
-      const core::Summary kf = core::Summarize(frames);
-      char d[64], l[64], t[64], k[64];
-      std::snprintf(d, sizeof(d), "%.1f ± %.1f", det.mean, det.stddev);
-      std::snprintf(l, sizeof(l), "%.1f ± %.1f (%.1f)", lat.mean, lat.stddev, lat.max);
-      std::snprintf(t, sizeof(t), "%.1f (%.1f)", task.mean, task.max);
-      std::snprintf(k, sizeof(k), "%.2f ± %.2f", kf.mean, kf.stddev);
-      std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7zu %6.1f %7d\n",
-                  multi ? "multi-class" : "cars", workers == 0 ? "SR" : "AR", d, l, t, k,
-                  out.objects.size(), out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0,
-                  out.stats.frames_dropped);
     }
+    const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, o);
+    const objects::FrontEndStats& s = out.object_stats;
+    const core::Summary det = core::Summarize(s.detection_ms);
+    const core::Summary lat = core::Summarize(s.object_latency_ms);
+    const core::Summary task = core::Summarize(s.task_latency_ms);
+    std::vector<double> frames, ba_ms;
+    for (const mapping::MappingTimes& m : out.mapping) {
+      frames.push_back(m.latency_frames);
+      ba_ms.push_back(m.ba_ms);
+    }
+    const core::Summary kf = core::Summarize(frames);
+    char d[64], l[64], t[64], k[64];
+    std::snprintf(d, sizeof(d), "%.1f ± %.1f", det.mean, det.stddev);
+    std::snprintf(l, sizeof(l), "%.1f ± %.1f (%.1f)", lat.mean, lat.stddev, lat.max);
+    std::snprintf(t, sizeof(t), "%.1f (%.1f)", task.mean, task.max);
+    std::snprintf(k, sizeof(k), "%.2f ± %.2f", kf.mean, kf.stddev);
+    std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7zu %6.1f %7d %10.1f\n", c.classes,
+                workers < 0    ? "-"
+                : workers == 0 ? "SR"
+                               : "AR",
+                d, l, t, k, out.objects.size(),
+                out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0, out.stats.frames_dropped,
+                core::Summarize(ba_ms).mean);
   }
   return 0;
 }

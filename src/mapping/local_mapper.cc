@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -94,15 +95,11 @@ void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
   t.new_points = Triangulate(kf);
   t.triangulate_ms = stage.ElapsedMs();
   stage.Restart();
-  if (options_.local_ba) t.ba_outliers = LocalBundleAdjustment(kf);
-  t.ba_ms = stage.ElapsedMs();
-  stage.Restart();
-  t.culled_keyframes = CullKeyframes(kf);
-  t.cull_keyframes_ms = stage.ElapsedMs();
-  stage.Restart();
   if (objects_ != nullptr) {
-    // The object front end sees the keyframe after BA (its pose is the best there is), with a
-    // snapshot of what it needs; the keyframe may be culled meanwhile without harm.
+    // The object front end runs before local BA, as DSP-SLAM's mapper does: the keyframe's new
+    // object observations join its own joint BA, and the reconstruction tasks start (AR) without
+    // waiting for BA, which is most of a keyframe's mapping time. It gets a snapshot of what it
+    // needs; the keyframe may be culled meanwhile without harm.
     if (std::optional<map::Keyframe> k = map_->GetKeyframe(kf)) {
       objects::KeyframeObjectsInput in;
       in.keyframe = kf;
@@ -119,6 +116,12 @@ void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
     }
   }
   t.objects_ms = stage.ElapsedMs();
+  stage.Restart();
+  if (options_.local_ba) t.ba_outliers = LocalBundleAdjustment(kf);
+  t.ba_ms = stage.ElapsedMs();
+  stage.Restart();
+  t.culled_keyframes = CullKeyframes(kf);
+  t.cull_keyframes_ms = stage.ElapsedMs();
   if (frames_done_) t.latency_frames = std::max(0, frames_done_() - job.frames_at_push);
   t.total_ms = total.ElapsedMs();
   std::lock_guard lock(times_mutex_);
@@ -264,6 +267,7 @@ int LocalMapper::LocalBundleAdjustment(KeyframeId kf) {
   }
   // Joint BA (paper; REFERENCE §5): static reconstructed objects seen by the window's keyframes
   // join with camera–object relative-pose edges; their poses feed back to the map.
+  std::map<map::ObjectId, int> object_version;  // results integrated during the solve win
   if (options_.object_edges && objects_ != nullptr) {
     for (const map::MapObject& o : map_->Objects()) {
       if (!o.reconstructed || o.moving) continue;
@@ -275,15 +279,22 @@ int LocalMapper::LocalBundleAdjustment(KeyframeId kf) {
         problem.object_observations.push_back({it->second, index, ob.T_cam_obj});
         added = true;
       }
-      if (added) problem.objects.push_back({o.id, o.T_world_obj, false});
+      if (!added) continue;
+      problem.objects.push_back({o.id, o.T_world_obj, false});
+      object_version[o.id] = o.version;
     }
   }
   optim::BaOptions ba = options_.ba;
   ba.gauge_fix_first = true;
-  const optim::BaResult result = optim::SolveBundleAdjustment(*camera_, &problem, ba);
+  // Finished reconstructions are integrated between the solver's iterations, so they do not
+  // wait for the BA (it is most of a keyframe's mapping time). An object whose pose a result
+  // replaced meanwhile keeps that pose: the BA moved the one it replaced.
+  std::function<void()> integrate;
+  if (objects_ != nullptr) integrate = [this] { objects_->IntegrateResults(); };
+  const optim::BaResult result = optim::SolveBundleAdjustment(*camera_, &problem, ba, integrate);
   for (const optim::BaObject& o : problem.objects) {
     map_->EditObject(o.id, [&](map::MapObject& m) {
-      if (!m.moving) m.T_world_obj = o.T_world_obj;
+      if (!m.moving && m.version == object_version.at(o.id)) m.T_world_obj = o.T_world_obj;
     });
   }
   std::map<KeyframeId, SE3> poses;

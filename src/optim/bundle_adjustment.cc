@@ -1,5 +1,6 @@
 #include "optim/bundle_adjustment.h"
 
+#include <ceres/iteration_callback.h>
 #include <ceres/loss_function.h>
 #include <ceres/ordered_groups.h>
 #include <ceres/problem.h>
@@ -17,8 +18,21 @@
 #include "optim/se3_manifold.h"
 
 namespace dspslam::optim {
-
 namespace {
+
+// Runs a caller's function after each Ceres iteration (Ceres calls it in the solving thread).
+class CallbackEachIteration final : public ceres::IterationCallback {
+ public:
+  explicit CallbackEachIteration(const std::function<void()>& f) : f_(f) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    f_();
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  const std::function<void()>& f_;
+};
+
 void Require(bool ok, const char* field, const char* what) {
   if (!ok) throw std::invalid_argument(std::string("BaOptions.") + field + " " + what);
 }
@@ -65,7 +79,8 @@ void BaOptions::Check() const {
 }
 
 BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
-                               const BaOptions& options) {
+                               const BaOptions& options,
+                               const std::function<void()>& between_iterations) {
   options.Check();
   if (problem == nullptr) throw std::invalid_argument("SolveBundleAdjustment: problem is null");
   CheckProblem(*problem);
@@ -147,6 +162,8 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
   solver_options.num_threads = options.num_threads;
   solver_options.logging_type = ceres::SILENT;
   solver_options.minimizer_progress_to_stdout = false;
+  CallbackEachIteration hook(between_iterations);
+  if (between_iterations) solver_options.callbacks.push_back(&hook);
 
   // Builds a problem over the observations with use[i] set and solves it.
   auto solve = [&](bool robust, int iterations, ceres::Solver::Summary* summary) {

@@ -4,6 +4,7 @@
 // the map's locks are not held while solving: the LocalMapper copies the local window in,
 // solves, and writes the results back. Camera–object edges join this problem later (issue 6).
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "camera/camera_model.h"
@@ -80,8 +81,12 @@ struct BaResult {
                            ///< its solution is usable; when unusable nothing is written back
 };
 
-/// Solves in place. Throws std::invalid_argument for indices out of range.
+/// Solves in place. Throws std::invalid_argument for indices out of range. `between_iterations`,
+/// when set, is called in the calling thread after every solver iteration: the local mapper
+/// integrates finished reconstructions there (paper Alg. 2, line 8: it checks the result queue
+/// periodically), so a result does not wait for the whole BA. It must not touch `problem`.
 BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
-                               const BaOptions& options = {});
+                               const BaOptions& options = {},
+                               const std::function<void()>& between_iterations = {});
 
 }  // namespace dspslam::optim
