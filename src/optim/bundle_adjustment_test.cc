@@ -181,6 +181,32 @@ TEST_P(BundleAdjustmentTest, ReachesTheNoiseFloorFromAPerturbedStart) {
 
 INSTANTIATE_TEST_SUITE_P(Cameras, BundleAdjustmentTest, ::testing::Values("pinhole", "fisheye"));
 
+// The local mapper integrates finished reconstructions through the iteration hook; it runs
+// once per solver iteration of both passes and leaves the solution as it is without it.
+TEST(BundleAdjustment, IterationHookRunsEachIterationAndChangesNothing) {
+  const auto camera = camera::MakeCamera(camera::test::DistortedPinholeOptions());
+  Window w = MakeWindow(*camera, 5, 200, 0.05, 7);
+  w.problem.keyframes[0].fixed = true;
+  Rng rng(3);
+  for (size_t k = 1; k < w.problem.keyframes.size(); ++k) {
+    w.problem.keyframes[k].T_cam_world = test::Perturb(w.T_true[k], 0.2, 1 * kDeg, &rng);
+  }
+  BaProblem plain = w.problem, hooked = w.problem;
+  BaOptions options;
+  options.iterations = 4;
+  options.refine_iterations = 3;
+  SolveBundleAdjustment(*camera, &plain, options);
+  int calls = 0;
+  SolveBundleAdjustment(*camera, &hooked, options, [&calls] { ++calls; });
+  // Ceres calls it after iteration 0 (the start) and after each step: 2..5 in the first pass,
+  // 2..4 in the second.
+  EXPECT_GE(calls, 4);
+  EXPECT_LE(calls, 9);
+  for (size_t k = 0; k < plain.keyframes.size(); ++k) {
+    EXPECT_EQ(plain.keyframes[k].T_cam_world.Matrix(), hooked.keyframes[k].T_cam_world.Matrix());
+  }
+}
+
 TEST(BundleAdjustment, GaugeAndFixedBlocksAreHeldAndBadIndicesThrow) {
   const auto camera = camera::MakeCamera(camera::test::FisheyeOptions());
   Window w = MakeWindow(*camera, 4, 100, 0.0, 3);
