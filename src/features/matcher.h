@@ -93,6 +93,17 @@ std::vector<std::pair<int, int>> MatchConstrained(const FeatureSet& a,
                                                   const std::vector<int>& b_indices,
                                                   Allowed&& allowed, const MatcherOptions& options);
 
+/// The same matching where each a keypoint i is compared only with candidates(i): an iterable
+/// of b indices, each in range (throws std::out_of_range otherwise), consumed before the next
+/// call. For searches that narrow the candidates faster than a predicate over every pair (the
+/// mapper's pencil of epipolar planes). MatchConstrained is this with b_indices filtered by
+/// `allowed`; the result does not depend on the candidates' order.
+template <typename Candidates>
+std::vector<std::pair<int, int>> MatchCandidates(const FeatureSet& a,
+                                                 const std::vector<int>& a_indices,
+                                                 const FeatureSet& b, Candidates&& candidates,
+                                                 const MatcherOptions& options);
+
 }  // namespace dspslam::features
 
 #include "features/matcher_inl.h"

@@ -7,6 +7,7 @@
 #include <limits>
 #include <random>
 #include <set>
+#include <span>
 #include <stdexcept>
 #include <vector>
 
@@ -318,6 +319,28 @@ TEST(MatchConstrained, RespectsThePredicateAndIsOneToOne) {
   EXPECT_TRUE(MatchConstrained(
                   a, a_idx, b, b_idx, [](int, int) { return false; }, MatcherOptions{})
                   .empty());
+
+  // Candidate lists instead of a predicate (the mapper's epipolar search): the allowed b's of
+  // each a, in reverse and with every third one left out, give the pairs the predicate with
+  // the same pairs left out gives; a bad candidate index throws.
+  auto kept = [&](int i, int j) { return allowed(i, j) && (i + j) % 3 != 0; };
+  std::vector<int> list;
+  auto reversed = [&](int i) {
+    list.clear();
+    for (auto it = b_idx.rbegin(); it != b_idx.rend(); ++it) {
+      if (kept(i, *it)) list.push_back(*it);
+    }
+    return std::span<const int>(list);
+  };
+  const auto by_list = MatchCandidates(a, a_idx, b, reversed, MatcherOptions{});
+  const auto by_predicate = MatchConstrained(a, a_idx, b, b_idx, kept, MatcherOptions{});
+  EXPECT_EQ(by_list, by_predicate);
+  EXPECT_GT(by_list.size(), 100u);
+  EXPECT_LT(by_list.size(), pairs.size());
+  const std::vector<int> bad = {400};
+  EXPECT_THROW(MatchCandidates(
+                   a, a_idx, b, [&](int) { return std::span<const int>(bad); }, MatcherOptions{}),
+               std::out_of_range);
 }
 
 TEST(FilterByOrientation, RemovesInjectedWrongMatches) {
