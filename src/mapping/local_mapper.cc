@@ -1,7 +1,6 @@
 #include "mapping/local_mapper.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -11,6 +10,7 @@
 
 #include "core/timing.h"
 #include "features/matcher.h"
+#include "mapping/epipolar_pencil.h"
 
 namespace dspslam::mapping {
 
@@ -20,79 +20,6 @@ using geometry::Vec3;
 using map::KeyframeId;
 using map::kNoId;
 using map::PointId;
-
-namespace {
-
-// The epipolar planes of a keyframe pair form a pencil about the baseline: a ray of one
-// keyframe can only match rays of the other whose plane makes (nearly) the same angle about
-// the baseline. With b̂ the baseline direction and (e1, e2) completing it, a ray r has plane
-// angle φ = atan2(r·e2, r·e1) mod π and distance ρ = |r − (r·b̂) b̂| from the axis, and for the
-// unit normal n_i of ray i's plane, n_i·r_j = ρ_j sin(φ_j − φ_i). So |n_i·r_j| < tol_j needs
-// the angles within δ_j = asin(tol_j / ρ_j), which grows towards the epipole (small ρ) and with
-// the keypoint's octave. The rays go into bands of δ (≤ 1°, 3°, 9°, 27°), each sorted by φ and
-// searched within its bound; rays with a larger δ are candidates of every ray.
-class EpipolarPencil {
- public:
-  EpipolarPencil(const Vec3& baseline, const std::vector<int>& ids, const std::vector<Vec3>& rays,
-                 const std::vector<double>& tolerance)
-      : axis_(baseline.normalized()) {
-    e1_ = axis_.unitOrthogonal();
-    e2_ = axis_.cross(e1_);
-    for (int j : ids) {
-      const double x = rays[j].dot(e1_), y = rays[j].dot(e2_);
-      const double sin_delta = tolerance[j] / std::hypot(x, y);  // inf on the axis
-      Band* band = nullptr;
-      for (Band& b : bands_) {
-        if (sin_delta < std::sin(b.half_width)) {
-          band = &b;
-          break;
-        }
-      }
-      if (band != nullptr) {
-        band->sorted.emplace_back(Angle(x, y), j);
-      } else {
-        near_epipole_.push_back(j);
-      }
-    }
-    for (Band& b : bands_) std::sort(b.sorted.begin(), b.sorted.end());
-  }
-
-  /// Calls f(j) for the candidates of ray r (world frame), each once: a superset of the rays
-  /// that pass the plane check.
-  template <typename F>
-  void ForEachCandidate(const Vec3& r, F&& f) const {
-    for (int j : near_epipole_) f(j);
-    const double phi = Angle(r.dot(e1_), r.dot(e2_));
-    for (const Band& b : bands_) {
-      auto visit = [&](double lo, double hi) {
-        auto it = std::lower_bound(b.sorted.begin(), b.sorted.end(), std::pair{lo, -1});
-        for (; it != b.sorted.end() && it->first <= hi; ++it) f(it->second);
-      };
-      const double w = b.half_width;
-      visit(phi - w, phi + w);
-      if (phi - w < 0) visit(phi - w + M_PI, M_PI);  // the angle wraps at π
-      if (phi + w >= M_PI) visit(0, phi + w - M_PI);
-    }
-  }
-
- private:
-  struct Band {
-    double half_width;                           // radians, < π/2
-    std::vector<std::pair<double, int>> sorted;  // (φ, ray index)
-  };
-
-  static double Angle(double x, double y) {
-    const double a = std::atan2(y, x);
-    return a < 0 ? a + M_PI : (a >= M_PI ? a - M_PI : a);
-  }
-
-  Vec3 axis_, e1_, e2_;
-  std::array<Band, 4> bands_{Band{1.0 * M_PI / 180, {}}, Band{3.0 * M_PI / 180, {}},
-                             Band{9.0 * M_PI / 180, {}}, Band{27.0 * M_PI / 180, {}}};
-  std::vector<int> near_epipole_;
-};
-
-}  // namespace
 
 void MappingOptions::Check() const {
   ba.Check();
