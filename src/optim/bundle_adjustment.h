@@ -1,8 +1,9 @@
 #pragma once
-// Local bundle adjustment over keyframes and map points (DESIGN §2 LocalMapper; REFERENCE §4:
-// 10 LM iterations, robust losses, Ceres SPARSE_SCHUR). Works on a plain problem description so
-// the map's locks are not held while solving: the LocalMapper copies the local window in,
-// solves, and writes the results back. Camera–object edges join this problem later (issue 6).
+// Local bundle adjustment over keyframes, map points and objects (DESIGN §2 LocalMapper;
+// REFERENCE §4: 10 LM iterations, robust losses, a Schur solver). Works on a plain problem
+// description so the map's locks are not held while solving: the LocalMapper copies the local
+// window in, solves, and writes the results back. Objects join through camera–object
+// relative-pose edges (joint BA, paper; object_edge.h).
 #include <cstdint>
 #include <functional>
 #include <vector>
