@@ -2,8 +2,8 @@
 // "bench_objects"): synchronous (SR, reconstruction inline in the mapper) against asynchronous
 // (AR, 2 workers) reconstruction, single-class (cars) and multi-class, in realtime mode at the
 // camera rate, on a simulator sequence with its simulated 2D and 3D detections. A plain program:
-//   bench_objects --sequence DIR [--models DIR] [--runs N]   (DIR from `dspslam sim --preset
-//   stress`)
+//   bench_objects --sequence DIR [--models DIR] [--runs N]
+// (DIR from `dspslam sim --preset stress`).
 // After each run it prints the bars (AR max object latency / SR's, AR keyframe BA
 // latency, AR map objects against SR's, AR FPS); with --runs N > 1 their range over the runs.
 #include <algorithm>
@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
   }
   // Per run and class set ("cars", "multi-class"): the figures the bars compare.
   struct Bars {
-    double ratio_max = 0, ar_kf_frames = 0, ar_fps = 0;
+    double ratio_max = 0, ar_kf_frames = 0;
     bool objects_ok = false;
   };
   std::map<std::string, std::vector<Bars>> bars;
@@ -85,20 +85,19 @@ int main(int argc, char** argv) {
       std::snprintf(l, sizeof(l), "%.1f ± %.1f (%.1f)", lat.mean, lat.stddev, lat.max);
       std::snprintf(t, sizeof(t), "%.1f (%.1f)", task.mean, task.max);
       std::snprintf(k, sizeof(k), "%.2f ± %.2f", kf.mean, kf.stddev);
+      const double fps = out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0;
       std::printf("%-12s %-4s %-22s %-30s %-24s %-18s %7zu %6.1f %7d %10.1f\n", c.classes,
                   workers < 0    ? "-"
                   : workers == 0 ? "SR"
                                  : "AR",
-                  d, l, t, k, out.objects.size(),
-                  out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0, out.stats.frames_dropped,
+                  d, l, t, k, out.objects.size(), fps, out.stats.frames_dropped,
                   core::Summarize(ba_ms).mean);
       if (workers == 0) {
         sr_max[c.classes] = lat.max;
         sr_objects[c.classes] = out.objects.size();
       } else if (workers > 0) {
-        const double fps = out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0;
         bars[c.classes].push_back({sr_max[c.classes] > 0 ? lat.max / sr_max[c.classes] : 0.0,
-                                   kf.mean, fps, out.objects.size() >= sr_objects[c.classes]});
+                                   kf.mean, out.objects.size() >= sr_objects[c.classes]});
         const Bars& b = bars[c.classes].back();
         std::printf(
             "  bars %-11s AR/SR max object latency %.2f (<= 0.35)  AR KF BA latency %.2f "

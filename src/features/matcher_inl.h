@@ -73,9 +73,8 @@ template <typename Allowed>
 std::vector<std::pair<int, int>> MatchConstrained(
     const FeatureSet& a, const std::vector<int>& a_indices, const FeatureSet& b,
     const std::vector<int>& b_indices, Allowed&& allowed, const MatcherOptions& options) {
-  for (const int i : a_indices) {
-    if (i < 0 || i >= a.size()) throw std::out_of_range("MatchConstrained: bad index into a");
-  }
+  // Every b index is checked, also those `allowed` never lets through; MatchCandidates checks
+  // the a indices.
   for (const int j : b_indices) {
     if (j < 0 || j >= b.size()) throw std::out_of_range("MatchConstrained: bad index into b");
   }

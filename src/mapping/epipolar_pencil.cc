@@ -11,14 +11,9 @@ EpipolarPencil::EpipolarPencil(const geometry::Vec3& baseline, const std::vector
   for (int j : ids) {
     const double x = rays[j].dot(e1_), y = rays[j].dot(e2_);
     const double sin_delta = tolerance[j] / std::hypot(x, y);  // inf on the axis
-    Band* band = nullptr;
-    for (Band& b : bands_) {
-      if (sin_delta < std::sin(b.half_width)) {
-        band = &b;
-        break;
-      }
-    }
-    if (band != nullptr) {
+    auto band = std::find_if(bands_.begin(), bands_.end(),
+                             [&](const Band& b) { return sin_delta < std::sin(b.half_width); });
+    if (band != bands_.end()) {
       band->sorted.emplace_back(Angle(x, y), j);
     } else {
       near_epipole_.push_back(j);
