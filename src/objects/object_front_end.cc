@@ -291,6 +291,9 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       const SE3 T_ref_obj = in.T_world_cam.Inverse() * object->T_world_obj;
       task.previous_T_obj_ref = shape::NormalisedPose(T_ref_obj, object->scale);
       task.previous_code = object->code;
+      // The code stays, so does the normalised mesh: no marching cubes (a third to a half of
+      // a refinement's cost); integration rescales the object's mesh instead.
+      task.mesh_resolution = 0;
     }
     if (!task.previous_T_obj_ref && object->reconstructed) {
       task.box = {in.T_world_cam.Inverse() * object->T_world_obj, object->dimensions};
@@ -365,7 +368,6 @@ int ObjectFrontEnd::IntegrateResults() {
     map_->EditObject(r.object_id, [&](map::MapObject& o) {
       if (o.moving) return;
       o.T_world_obj = T_world_obj;
-      o.scale = scale;
       // The measurement for joint BA: the pose in the reference keyframe's camera. Measurements
       // from reconstructions with fewer views are dropped: joint BA averages an object's edges,
       // and the early one- and two-view fits (errors of decimetres along a car's length) pulled
@@ -379,14 +381,21 @@ int ObjectFrontEnd::IntegrateResults() {
           ob.has_pose = false;
         }
       }
+      if (r.mesh.vertices.empty()) {
+        // A refinement (no mesh asked): the same normalised mesh at the new scale.
+        const auto factor = static_cast<float>(scale / o.scale);
+        for (Eigen::Vector3f& v : o.mesh_vertices) v *= factor;
+      } else {
+        o.mesh_vertices.clear();
+        for (const Eigen::Vector3f& v : r.mesh.vertices) {
+          o.mesh_vertices.push_back(v * static_cast<float>(scale));
+        }
+        o.mesh_faces = r.mesh.triangles;
+      }
       o.code = r.shape.code;
+      o.scale = scale;
       o.reconstructed = true;
       o.version = r.version;
-      o.mesh_vertices.clear();
-      for (const Eigen::Vector3f& v : r.mesh.vertices) {
-        o.mesh_vertices.push_back(v * static_cast<float>(scale));
-      }
-      o.mesh_faces = r.mesh.triangles;
     });
     ++applied;
   }

@@ -17,6 +17,8 @@
 #include "eval/trajectory_report.h"
 #include "io/trajectory_io.h"
 #include "runner/run_sequence.h"
+#include "shape/decoder_training.h"
+#include "shape/sdf_decoder.h"
 #include "sim/ground_truth.h"
 #include "sim/presets.h"
 #include "sim/simulator.h"
@@ -280,6 +282,27 @@ TEST(RunSequence, ObjectsOnDemoStartWithSimulatedDetections) {
   EXPECT_EQ(r.overall.class_correct, r.overall.matched);
   EXPECT_LE(r.overall.position_error_m.median, 0.45);
   EXPECT_LE(r.overall.chamfer_percent.median, 3.5);
+
+  // Every object's mesh is its class decoder's zero level for its code, at its scale, also
+  // after pose refinements, which extract no mesh but rescale the one the object has.
+  ASSERT_GT(out.object_stats.reconstructions, static_cast<int>(out.objects.size()));
+  std::map<std::string, shape::SdfDecoder> decoders;
+  for (const map::MapObject& o : out.objects) {
+    if (!o.reconstructed) continue;
+    if (!decoders.contains(o.cls)) {
+      decoders.emplace(
+          o.cls, shape::SdfDecoder::Load(testing::SourceDir() / "models" / (o.cls + ".dsdf")));
+    }
+    const shape::Mesh mesh = shape::DecoderMesh(decoders.at(o.cls), o.code, 32);
+    ASSERT_EQ(mesh.vertices.size(), o.mesh_vertices.size()) << o.id;
+    ASSERT_EQ(mesh.triangles, o.mesh_faces) << o.id;
+    float worst = 0;
+    for (size_t i = 0; i < mesh.vertices.size(); ++i) {
+      worst = std::max(
+          worst, (mesh.vertices[i] * static_cast<float>(o.scale) - o.mesh_vertices[i]).norm());
+    }
+    EXPECT_LE(worst, 1e-5 * o.scale) << o.id << " (" << o.cls << ")";
+  }
 }
 
 TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
