@@ -216,10 +216,11 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     task.cls = dets3d[k].cls;
     task.decoder = registry_.Decoder(task.cls);
     task.optimizer = registry_.OptimizerOptions(task.cls);
-    // The L-shape box of the LiDAR detector does not know front from back (its yaw is ±180°
-    // ambiguous), so the flip check picks the lower energy without the margin that favours the
-    // box's own heading (a margin suits detectors that estimate the heading).
-    task.optimizer.flip_margin = 0.0;
+    // The L-shape box of the classical LiDAR detector does not know front from back (its yaw
+    // is ±180° ambiguous), so the flip check picks the lower energy without the margin that
+    // favours the box's own heading. Boxes from a file come from a detector that estimates the
+    // heading: the class's margin keeps it unless the flipped fit is clearly better.
+    if (!in.detections_3d) task.optimizer.flip_margin = 0.0;
     // The object's recent views (this keyframe's and up to max_views − 1 before), each in its
     // own camera, tied to this keyframe's camera (the task's reference frame): more sides of
     // the object than one view shows, which is what tells its front from its back.
