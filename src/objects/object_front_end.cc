@@ -1,12 +1,14 @@
 #include "objects/object_front_end.h"
 
 #include <algorithm>
+#include <numbers>
 #include <stdexcept>
 
 #include <spdlog/spdlog.h>
 
 #include "camera/mask_rectification.h"
 #include "core/timing.h"
+#include "geometry/so3.h"
 #include "objects/map_association.h"
 #include "objects/mask_rays.h"
 #include "objects/matching_2d3d.h"
@@ -276,7 +278,15 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
           moved > MovingThreshold(o.cls)) {
         if (!o.moving) spdlog::debug("objects: object {} moved {:.2f} m: moving", o.id, moved);
         o.moving = true;
-        o.T_world_obj = in.T_world_cam * T_cam_box[k];
+        // It faces the way it moves (x forward): the classical detector's box does not know
+        // front from back, and a detector's heading of a passing vehicle is flipped at times.
+        const Vec3 motion = candidates[k].position - o.T_world_obj.translation();
+        SE3 T_world_box = in.T_world_cam * T_cam_box[k];
+        if (T_world_box.rotation().col(0).dot(motion) < 0) {
+          T_world_box =
+              T_world_box * SE3(geometry::ExpSO3(Vec3(0, 0, std::numbers::pi)), Vec3::Zero());
+        }
+        o.T_world_obj = T_world_box;
       }
       object = o;
     });
