@@ -295,10 +295,14 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       continue;
     }
     ReconstructionTask task = make_task(a.object_id, k);
-    if (object->reconstructed && static_cast<int>(rec.views.size()) != options_.max_views) {
+    const bool multi_view_fit =
+        static_cast<int>(rec.views.size()) == options_.max_views && !rec.multi_view_fit;
+    rec.multi_view_fit = rec.multi_view_fit || multi_view_fit;
+    if (object->reconstructed && !multi_view_fit) {
       // Later keyframes refine the pose with the code fixed (REFERENCE §5). When the views
       // first reach max_views, pose and shape are optimised again from the current estimate
-      // with the flip check, over all of them.
+      // with the flip check, over all of them; once only: that fit costs 10–30 refinements
+      // (a car's 65 ms against 6 ms on stress) and repeating it kept the pool busy.
       const SE3 T_ref_obj = in.T_world_cam.Inverse() * object->T_world_obj;
       task.previous_T_obj_ref = shape::NormalisedPose(T_ref_obj, object->scale);
       task.previous_code = object->code;
@@ -348,6 +352,11 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   for (const ReconstructionTask& t : tasks) {
     records_[t.object_id].observed = in.handed_over;
     records_[t.object_id].task_created = created;
+  }
+  {
+    std::lock_guard lock(stats_mutex_);
+    stats_.refinement_tasks += static_cast<int>(std::ranges::count_if(
+        tasks, [](const ReconstructionTask& t) { return t.previous_T_obj_ref.has_value(); }));
   }
   for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));
   IntegrateResults();

@@ -89,6 +89,7 @@ struct FrontEndStats {
   std::vector<double> task_latency_ms;
   std::vector<double> object_compute_ms;
   int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
+  int refinement_tasks = 0;  ///< tasks that refine the pose with the code fixed (the rest fit both)
   // Ablation counts, from the source ids detections carry (the simulator's object ids; 0 when
   // unknown): 2D–3D pairs whose box and mask belong to different objects, and associations of a
   // candidate with a map object that another source object owns (the object's first source).
@@ -123,8 +124,9 @@ class ObjectFrontEnd {
   struct ObjectRecord {  // front-end bookkeeping per object (not map state)
     int version = 0;
     int observations_since_task = 0;
-    int created_at = 0;  // keyframe count of the front end when created
-    int source_id = 0;   // source id of the detection that created it (ablation counts)
+    bool multi_view_fit = false;  // the pose + shape fit over max_views views has been asked
+    int created_at = 0;           // keyframe count of the front end when created
+    int source_id = 0;            // source id of the detection that created it (ablation counts)
     map::KeyframeId ref_keyframe = map::kNoId;           // reference keyframe of the latest task
     std::chrono::steady_clock::time_point observed;      // keyframe hand-over, latest version
     std::chrono::steady_clock::time_point task_created;  // of the latest version

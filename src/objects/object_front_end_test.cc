@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "camera/pinhole.h"
+#include "shape/decoder_training.h"
+#include "shape/sdf_decoder.h"
 #include "testing/test_support.h"
 
 namespace dspslam::objects {
@@ -24,40 +26,54 @@ SE3 CameraFromLidar() {
   return SE3(R, Vec3::Zero());
 }
 
-// A car-sized box standing on the road at (x, y) of the LiDAR frame, heading `yaw`, as the 3D
-// detector reports it, and LiDAR returns on the faces the sensor sees (its side and end).
+// The car class's mean shape in metres (object frame: x forward, z up, centred on its box),
+// 4.4 m long: what LiDAR returns lie on.
+struct Surface {
+  shape::Mesh mesh;
+  Vec3 dimensions;
+};
+
+Surface CarSurface() {
+  const shape::SdfDecoder decoder =
+      shape::SdfDecoder::Load(testing::SourceDir() / "models" / "car.dsdf");
+  Surface s{shape::DecoderMesh(decoder, decoder.mean_code(), 32), Vec3::Zero()};
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e9f), hi = -lo;
+  for (const Eigen::Vector3f& v : s.mesh.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  const float scale = 4.4f / (hi.x() - lo.x());
+  for (Eigen::Vector3f& v : s.mesh.vertices) v = (v - 0.5f * (lo + hi)) * scale;
+  s.dimensions = ((hi - lo) * scale).cast<double>();
+  return s;
+}
+
+// A car standing on the road at (x, y) of the LiDAR frame, heading `yaw`, as the 3D detector
+// reports it, and LiDAR returns on the faces of its surface that the sensor sees.
 struct Car {
   detect::Detection3D box;
   std::vector<Vec3> points_lidar;
 };
 
-Car MakeCar(double x, double y, double yaw, std::mt19937* rng) {
+Car MakeCar(const Surface& surface, double x, double y, double yaw, std::mt19937* rng) {
   Car car;
   car.box.cls = "car";
   car.box.score = 0.9;
-  car.box.dimensions = Vec3(4.4, 1.8, 1.5);
-  car.box.centre = Vec3(x, y, -1.7 + 0.75);
+  car.box.dimensions = surface.dimensions;
+  car.box.centre = Vec3(x, y, -1.7 + 0.5 * surface.dimensions.z());
   car.box.yaw = yaw;
-  std::uniform_real_distribution<double> u(-0.5, 0.5);
   const Eigen::AngleAxisd R(yaw, Vec3::UnitZ());
-  const Vec3& d = car.box.dimensions;
-  for (int i = 0; i < 300; ++i) {
-    // Points on the box surface in the box frame: a side (|y| = w/2) or an end (|x| = l/2),
-    // from 0.2 m above the road up; the one facing the sensor is kept.
-    Vec3 p(u(*rng) * d.x(), u(*rng) * d.y(), 0.2 + (u(*rng) + 0.5) * (d.z() - 0.2) - 0.5 * d.z());
-    if (i % 2 == 0) {
-      p.y() = 0.5 * d.y();
-    } else {
-      p.x() = 0.5 * d.x();
-    }
-    for (const double sign : {1.0, -1.0}) {
-      Vec3 q = p;
-      if (i % 2 == 0) q.y() *= sign;
-      if (i % 2 == 1) q.x() *= sign;
-      const Vec3 world = R * q + car.box.centre;
-      const Vec3 normal = R * (i % 2 == 0 ? Vec3(0, sign, 0) : Vec3(sign, 0, 0));
-      if (normal.dot(world) < 0) car.points_lidar.push_back(world);  // faces the sensor
-    }
+  std::normal_distribution<double> noise(0.0, 0.01);
+  std::uniform_real_distribution<double> keep(0.0, 1.0);
+  for (const Eigen::Vector3i& t : surface.mesh.triangles) {
+    const Vec3 a = surface.mesh.vertices[t[0]].cast<double>();
+    const Vec3 b = surface.mesh.vertices[t[1]].cast<double>();
+    const Vec3 c = surface.mesh.vertices[t[2]].cast<double>();
+    const Vec3 p = R * ((a + b + c) / 3.0) + car.box.centre;
+    const Vec3 normal = R * (b - a).cross(c - a);
+    // Faces the sensor, above the ground clearance, and about 400 of them.
+    if (normal.dot(p) >= 0 || p.z() < -1.5 || keep(*rng) > 0.15) continue;
+    car.points_lidar.push_back(p + Vec3(noise(*rng), noise(*rng), noise(*rng)));
   }
   return car;
 }
@@ -82,6 +98,7 @@ class FrontEndTest : public ::testing::Test {
 
   std::shared_ptr<const camera::CameraModel> camera_;
   SE3 T_cam_lidar_ = CameraFromLidar();
+  Surface surface_ = CarSurface();
   ObjectsOptions objects_;
   FrontEndOptions options_;
 };
@@ -95,20 +112,40 @@ TEST_F(FrontEndTest, MovingObjectFacesItsMotion) {
     map::Map map;
     ObjectFrontEnd front_end(camera_, T_cam_lidar_, objects_, options_, &map);
     std::mt19937 rng(7);
-    front_end.ProcessKeyframe(Keyframe(0, MakeCar(12.0, 4.0, box_yaw, &rng)));
+    front_end.ProcessKeyframe(Keyframe(0, MakeCar(surface_, 12.0, 4.0, box_yaw, &rng)));
     ASSERT_EQ(map.Objects().size(), 1u);
     EXPECT_FALSE(map.Objects()[0].moving);
     // 1.6 m on: farther than min(1 m, 0.4 r_c) and within the footprint gate (l_c / 2).
-    front_end.ProcessKeyframe(Keyframe(1, MakeCar(13.6, 4.0, box_yaw, &rng)));
+    front_end.ProcessKeyframe(Keyframe(1, MakeCar(surface_, 13.6, 4.0, box_yaw, &rng)));
     front_end.Finish();
     ASSERT_EQ(map.Objects().size(), 1u) << "yaw " << box_yaw;
     const map::MapObject o = map.Objects()[0];
     EXPECT_TRUE(o.moving) << "yaw " << box_yaw;
     const Vec3 heading = o.T_world_obj.rotation().col(0);
     EXPECT_GT(heading.dot(forward_world), 0.99) << "yaw " << box_yaw;
-    EXPECT_NEAR((o.T_world_obj.translation() - T_cam_lidar_ * Vec3(13.6, 4.0, -0.95)).norm(), 0,
-                1e-9);
+    EXPECT_NEAR((o.T_world_obj.translation() -
+                 T_cam_lidar_ * Vec3(13.6, 4.0, -1.7 + 0.5 * surface_.dimensions.z()))
+                    .norm(),
+                0, 1e-9);
   }
+}
+
+// A parked car seen in 12 keyframes: a task every refine_every (2) observations, 6 in all. The
+// first fits pose and shape from the box; so does the one whose views first reach max_views
+// (4), once; the other four refine the pose with the code fixed.
+TEST_F(FrontEndTest, PoseAndShapeFitOnceAtMaxViewsThenRefinements) {
+  map::Map map;
+  ObjectFrontEnd front_end(camera_, T_cam_lidar_, objects_, options_, &map);
+  std::mt19937 rng(3);
+  for (int i = 0; i < 12; ++i)
+    front_end.ProcessKeyframe(Keyframe(i, MakeCar(surface_, 12, 4, 0.0, &rng)));
+  front_end.Finish();
+  ASSERT_EQ(map.Objects().size(), 1u);
+  EXPECT_FALSE(map.Objects()[0].moving);
+  EXPECT_TRUE(map.Objects()[0].reconstructed);
+  const FrontEndStats stats = front_end.stats();
+  EXPECT_EQ(stats.reconstructions, 6);
+  EXPECT_EQ(stats.refinement_tasks, 4);
 }
 
 }  // namespace

@@ -107,6 +107,12 @@ ReconstructionResult RunReconstruction(const ReconstructionTask& task) {
   }
   result.ok = true;
   result.compute_ms = timer.ElapsedMs();
+  std::size_t rays = 0;
+  for (const shape::ShapeObservation& o : task.problem.observations) rays += o.rays.size();
+  spdlog::debug("reconstruction: object {} ({}) v{} {}: {} views, {} points, {} rays, {:.1f} ms",
+                task.object_id, task.cls, task.version,
+                task.previous_T_obj_ref ? "pose refinement" : "from the box", result.views, points,
+                rays, result.compute_ms);
   return result;
 }
 

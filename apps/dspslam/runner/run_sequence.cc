@@ -304,6 +304,7 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                     {"wrong_pairs_2d3d", o.wrong_pairs},
                     {"false_associations", o.false_associations},
                     {"reconstructions", o.reconstructions},
+                    {"refinement_tasks", o.refinement_tasks},
                     {"detection_ms", SummaryJson(o.detection_ms)},
                     {"object_latency_ms", SummaryJson(o.object_latency_ms)},
                     {"task_latency_ms", SummaryJson(o.task_latency_ms)},
