@@ -67,9 +67,12 @@ struct BaOptions {
   int num_threads = 1;          ///< Ceres threads
   bool gauge_fix_first = true;  ///< fix keyframes[0] when no keyframe is fixed
   /// Camera–object edges: information · I6. DSP-SLAM uses 1e3 (σ ≈ 3 cm / 2°); here the
-  /// objects' own errors are ~0.2 m (surface fits), and 1e3 made the demo ATE 4× worse, so the
-  /// default is 10 (σ ≈ 0.3 m / 18°): objects steady the cameras without pulling them.
-  double object_information = 10;
+  /// objects' own errors are ~0.1–0.2 m (surface fits) and the same for every edge of an object
+  /// (its shape's bias, not noise per keyframe), and 1e3 made the demo ATE 4× worse. With 3
+  /// (σ ≈ 0.6 m / 33°) the ATE with objects against without was +0.0 % on demo and +0.4 %,
+  /// +5.8 %, +0.0 % on fisheye seeds 1–3; with 10: −2.7 %, +5.3 %, +5.8 %, −0.3 %, for the
+  /// same object errors (docs/objects.md, "Joint BA").
+  double object_information = 3;
   double object_chi2 = 12.59;  ///< χ²(6 dof, 95 %): Huber √ of this, outlier above it
 
   void Check() const;
