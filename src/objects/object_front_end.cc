@@ -296,18 +296,18 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     }
     ReconstructionTask task = make_task(a.object_id, k);
     const bool multi_view_fit =
-        static_cast<int>(rec.views.size()) == options_.max_views && !rec.multi_view_fit;
-    rec.multi_view_fit = rec.multi_view_fit || multi_view_fit;
+        static_cast<int>(rec.views.size()) == options_.max_views && !rec.multi_view_fitted;
     if (object->reconstructed && !multi_view_fit) {
       // Later keyframes refine the pose with the code fixed (REFERENCE §5). When the views
       // first reach max_views, pose and shape are optimised again from the current estimate
-      // with the flip check, over all of them; once only: that fit costs 10–30 refinements
-      // (a car's 65 ms against 6 ms on stress) and repeating it kept the pool busy.
+      // with the flip check, over all of them, until one such fit is in the map: it costs
+      // 10–30 refinements (on stress a car's 65 ms against 6 ms), and repeating it for every
+      // later task kept the pool busy.
       const SE3 T_ref_obj = in.T_world_cam.Inverse() * object->T_world_obj;
       task.previous_T_obj_ref = shape::NormalisedPose(T_ref_obj, object->scale);
       task.previous_code = object->code;
-      // The code stays, so does the normalised mesh: no marching cubes (a third to a half of
-      // a refinement's cost); integration rescales the object's mesh instead.
+      // The code stays, so does the normalised mesh: no marching cubes (a 32³ mesh costs more
+      // than the refinement itself); integration rescales the object's mesh instead.
       task.mesh_resolution = 0;
     }
     if (!task.previous_T_obj_ref && object->reconstructed) {
@@ -383,6 +383,7 @@ int ObjectFrontEnd::IntegrateResults() {
       ++stats_.reconstructions;
     }
     if (!r.ok || !current) continue;  // stale: a newer task of the object is on its way
+    if (!r.pose_only && r.views == options_.max_views) rec->second.multi_view_fitted = true;
     const SE3 T_world_obj = rec->second.T_world_ref * r.shape.T_ref_obj();
     const double scale = r.shape.scale;
     map_->EditObject(r.object_id, [&](map::MapObject& o) {

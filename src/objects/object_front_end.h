@@ -124,9 +124,9 @@ class ObjectFrontEnd {
   struct ObjectRecord {  // front-end bookkeeping per object (not map state)
     int version = 0;
     int observations_since_task = 0;
-    bool multi_view_fit = false;  // the pose + shape fit over max_views views has been asked
-    int created_at = 0;           // keyframe count of the front end when created
-    int source_id = 0;            // source id of the detection that created it (ablation counts)
+    bool multi_view_fitted = false;  // a pose + shape fit over max_views views is in the map
+    int created_at = 0;              // keyframe count of the front end when created
+    int source_id = 0;               // source id of the detection that created it (ablation counts)
     map::KeyframeId ref_keyframe = map::kNoId;           // reference keyframe of the latest task
     std::chrono::steady_clock::time_point observed;      // keyframe hand-over, latest version
     std::chrono::steady_clock::time_point task_created;  // of the latest version

@@ -76,6 +76,7 @@ ReconstructionResult RunReconstruction(const ReconstructionTask& task) {
   result.version = task.version;
   result.cls = task.cls;
   result.views = static_cast<int>(task.problem.observations.size());
+  result.pose_only = task.previous_T_obj_ref.has_value();
   const core::Timer timer;
   const int points = CountPoints(task.problem);
   if (points < kMinReconstructionPoints) {
@@ -111,8 +112,8 @@ ReconstructionResult RunReconstruction(const ReconstructionTask& task) {
   for (const shape::ShapeObservation& o : task.problem.observations) rays += o.rays.size();
   spdlog::debug("reconstruction: object {} ({}) v{} {}: {} views, {} points, {} rays, {:.1f} ms",
                 task.object_id, task.cls, task.version,
-                task.previous_T_obj_ref ? "pose refinement" : "from the box", result.views, points,
-                rays, result.compute_ms);
+                result.pose_only ? "pose refinement" : "from the box", result.views, points, rays,
+                result.compute_ms);
   return result;
 }
 

@@ -63,6 +63,7 @@ struct ReconstructionResult {
   std::string cls;
   bool ok = false;           ///< the optimisation ran (enough points)
   int views = 0;             ///< observations (keyframes) the task's problem held
+  bool pose_only = false;    ///< a refinement of the pose with the code fixed (no mesh change)
   std::string error;         ///< why ok is false ("" when ok)
   shape::ShapeResult shape;  ///< T_obj_ref (reference camera → normalised object), code, scale
   shape::Mesh mesh;          ///< normalised object frame (scale by shape.scale for metres)
