@@ -33,6 +33,7 @@ void FrontEndOptions::Check() const {
   if (max_views < 1) fail("max_views must be >= 1");
   if (cull_after_keyframes < 1) fail("cull_after_keyframes must be >= 1");
   if (mesh_resolution < 0) fail("mesh_resolution must be >= 0");
+  if (!(mask_fov_deg >= 0 && mask_fov_deg < 180)) fail("mask_fov_deg must be in [0, 180)");
 }
 
 ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera,
@@ -49,7 +50,11 @@ ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera
   // Fisheye masks are rectified into a virtual pinhole before the points are projected there
   // (paper, "Object Candidate Generation"); a pinhole camera uses its raw masks directly.
   if (camera_->options().type == camera::CameraType::kKannalaBrandt8) {
-    virtual_ = std::make_unique<camera::VirtualPinhole>(camera_);
+    virtual_ =
+        options_.mask_fov_deg > 0
+            ? std::make_unique<camera::VirtualPinhole>(camera::VirtualPinhole::ForFieldOfView(
+                  camera_, options_.mask_fov_deg, camera_->width(), camera_->height()))
+            : std::make_unique<camera::VirtualPinhole>(camera_);
   }
 }
 

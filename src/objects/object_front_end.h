@@ -74,6 +74,12 @@ struct FrontEndOptions {
   /// Spurious objects: one seen in no keyframe but its first after this many keyframes is
   /// removed (a false detection is rarely repeated; a real object near the route is).
   int cull_after_keyframes = 4;
+  /// Fisheye cameras: horizontal field of view (degrees, < 180) of the virtual pinhole the masks
+  /// are rectified into and the LiDAR points projected into for the 2D–3D matching. 0: the
+  /// camera's own focal length, which crops the periphery a fisheye is chosen for (118° on the
+  /// fisheye preset: on seed 3 pedestrians 9 m to the side had all their points outside it and
+  /// were never matched). 140°: recall on fisheye seeds 1 / 2 / 3 100 / 88 / 74 % → 96 / 96 / 86 %.
+  double mask_fov_deg = 140.0;
   void Check() const;
 };
 

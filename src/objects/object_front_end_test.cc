@@ -2,11 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include <cmath>
 #include <numbers>
 #include <random>
 #include <vector>
 
+#include "camera/camera_test_util.h"
 #include "camera/pinhole.h"
 #include "shape/decoder_training.h"
 #include "shape/sdf_decoder.h"
@@ -146,6 +149,38 @@ TEST_F(FrontEndTest, PoseAndShapeFitOnceAtMaxViewsThenRefinements) {
   const FrontEndStats stats = front_end.stats();
   EXPECT_EQ(stats.reconstructions, 6);
   EXPECT_EQ(stats.refinement_tasks, 4);
+}
+
+// A fisheye sees a car 66° to the side (lying along the bearing, so it spans about 61–71°). The
+// virtual pinhole of the camera's own focal length covers ±59°, so all its points fall outside
+// it and it never matches its mask; one of 140° (±70°) takes them.
+TEST_F(FrontEndTest, FisheyeMasksAreMatchedInThePeriphery) {
+  const std::shared_ptr<const camera::CameraModel> fisheye =
+      camera::MakeCamera(camera::test::FisheyeOptions());
+  const double bearing = 66.0 * std::numbers::pi / 180.0;
+  std::mt19937 rng(5);
+  const Car car = MakeCar(surface_, 10 * std::cos(bearing), 10 * std::sin(bearing), bearing, &rng);
+  KeyframeObjectsInput in = Keyframe(0, car);
+  detect::Detection2D mask{
+      "car", 0.9, {}, cv::Mat::zeros(fisheye->height(), fisheye->width(), CV_8U)};
+  for (const Vec3& p : in.points_cam) {
+    if (const auto uv = fisheye->Project(p)) {
+      cv::circle(mask.mask, cv::Point(static_cast<int>(uv->x()), static_cast<int>(uv->y())), 8, 255,
+                 cv::FILLED);
+    }
+  }
+  mask.box = cv::boundingRect(mask.mask);
+  ASSERT_GT(cv::countNonZero(mask.mask), 500);
+  in.detections_2d = {mask};
+  options_.require_mask = true;
+  for (const double fov : {0.0, 140.0}) {
+    options_.mask_fov_deg = fov;
+    map::Map map;
+    ObjectFrontEnd front_end(fisheye, T_cam_lidar_, objects_, options_, &map);
+    front_end.ProcessKeyframe(in);
+    front_end.Finish();
+    EXPECT_EQ(map.Objects().size(), fov > 0 ? 1u : 0u) << "field of view " << fov;
+  }
 }
 
 }  // namespace
