@@ -8,7 +8,6 @@
 
 #include "camera/mask_rectification.h"
 #include "core/timing.h"
-#include "geometry/so3.h"
 #include "objects/map_association.h"
 #include "objects/mask_rays.h"
 #include "objects/matching_2d3d.h"
@@ -288,8 +287,8 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
         const Vec3 motion = candidates[k].position - o.T_world_obj.translation();
         SE3 T_world_box = in.T_world_cam * T_cam_box[k];
         if (T_world_box.rotation().col(0).dot(motion) < 0) {
-          T_world_box =
-              T_world_box * SE3(geometry::ExpSO3(Vec3(0, 0, std::numbers::pi)), Vec3::Zero());
+          const Eigen::AngleAxisd turn(std::numbers::pi, Vec3::UnitZ());
+          T_world_box = T_world_box * SE3(turn.toRotationMatrix(), Vec3::Zero());
         }
         o.T_world_obj = T_world_box;
       }
@@ -407,8 +406,8 @@ int ObjectFrontEnd::IntegrateResults() {
           ob.has_pose = false;
         }
       }
-      if (r.mesh.vertices.empty()) {
-        // A refinement (no mesh asked): the same normalised mesh at the new scale.
+      if (r.pose_only) {
+        // The code stayed, so did the normalised mesh (none was extracted): rescale it.
         const auto factor = static_cast<float>(scale / o.scale);
         for (Eigen::Vector3f& v : o.mesh_vertices) v *= factor;
       } else {

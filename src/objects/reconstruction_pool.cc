@@ -108,6 +108,7 @@ ReconstructionResult RunReconstruction(const ReconstructionTask& task) {
   }
   result.ok = true;
   result.compute_ms = timer.ElapsedMs();
+  if (!spdlog::should_log(spdlog::level::debug)) return result;
   std::size_t rays = 0;
   for (const shape::ShapeObservation& o : task.problem.observations) rays += o.rays.size();
   spdlog::debug("reconstruction: object {} ({}) v{} {}: {} views, {} points, {} rays, {:.1f} ms",
