@@ -20,6 +20,7 @@ struct RunArgs {
   bool sync = false;
   int max_frames = -1;
   double speed = 1.0;
+  bool preload = false;
   bool quiet = false;
   std::string depth_strategy = "rectify";
   std::string movable_masks;
@@ -27,6 +28,7 @@ struct RunArgs {
   bool objects = false;
   std::string detections, detections_3d, matching = "global", association = "class";
   int workers = 2;
+  int worker_nice = objects::ReconstructionPoolOptions{}.worker_nice;
   bool no_movable_masks = false;
   int camera = -1;
   std::string segmenter;
@@ -96,6 +98,11 @@ void Run(const RunArgs& args) {
       options.system.objects->decoder_dir = FindModelsDir();
     }
     options.system.front_end.pool.workers = args.workers;
+    if (args.worker_nice < 0 || args.worker_nice > 19) {
+      core::ThrowInputError("--worker-nice",
+                            "must be in [0, 19], got " + std::to_string(args.worker_nice));
+    }
+    options.system.front_end.pool.worker_nice = args.worker_nice;
     // The ablations of the paper's two changes against DSP-SLAM's baselines.
     if (args.matching == "per-box") {
       options.system.objects->matching = objects::MatchingMode::kPerBoxBest;
@@ -145,6 +152,7 @@ void Run(const RunArgs& args) {
   }
   if (!(args.speed > 0)) core::ThrowInputError("--speed", "must be > 0");
   options.realtime_speed = args.speed;
+  options.preload = args.preload;
   if (!args.quiet) options.progress = PrintProgress;
   spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
                sequence->info().num_frames(), sequence->info().num_scans(),
@@ -184,6 +192,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_flag("--sync", args->sync, "run every stage inline in one thread (deterministic)");
   cmd->add_option("--max-frames", args->max_frames, "stop after this many frames");
   cmd->add_option("--speed", args->speed, "realtime playback speed factor")->capture_default_str();
+  cmd->add_flag("--preload", args->preload,
+                "decode every image before playback starts, as a camera driver delivers decoded "
+                "frames (realtime: the image decoder then does not compete for the cores; "
+                "needs the decoded sequence in memory)");
   cmd->add_option("--depth-strategy", args->depth_strategy,
                   "LiDAR depth for keypoints: rectify (keypoints into a virtual pinhole, the "
                   "paper's) or distort (LiDAR points through the lens model)")
@@ -207,6 +219,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--workers", args->workers,
                   "reconstruction workers (0: synchronous reconstruction in the mapper)")
+      ->capture_default_str();
+  cmd->add_option("--worker-nice", args->worker_nice,
+                  "niceness added to the reconstruction workers (0-19), so that they use the "
+                  "cores tracking and mapping leave idle")
       ->capture_default_str();
   cmd->add_option("--virtual-fov", args->virtual_fov_deg,
                   "horizontal field of view (degrees) of the virtual pinhole keypoints are "

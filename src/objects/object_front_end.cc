@@ -362,7 +362,11 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     stats_.refinement_tasks += static_cast<int>(std::ranges::count_if(
         tasks, [](const ReconstructionTask& t) { return t.previous_T_obj_ref.has_value(); }));
   }
-  for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));
+  for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));  // SR: they run here
+  {
+    std::lock_guard lock(stats_mutex_);
+    stats_.object_latency_ms.push_back(timer.ElapsedMs());  // IntegrateResults adds its own
+  }
   IntegrateResults();
 }
 
@@ -372,6 +376,7 @@ static double MsBetween(std::chrono::steady_clock::time_point a,
 }
 
 int ObjectFrontEnd::IntegrateResults() {
+  core::Timer timer;
   int applied = 0;
   for (ReconstructionResult& r : pool_.Drain()) {
     auto rec = records_.find(r.object_id);
@@ -380,7 +385,7 @@ int ObjectFrontEnd::IntegrateResults() {
       std::lock_guard lock(stats_mutex_);
       if (current) {
         const auto now = std::chrono::steady_clock::now();
-        stats_.object_latency_ms.push_back(MsBetween(rec->second.observed, now));
+        stats_.result_latency_ms.push_back(MsBetween(rec->second.observed, now));
         stats_.task_latency_ms.push_back(MsBetween(rec->second.task_created, now));
       }
       stats_.object_compute_ms.push_back(r.compute_ms);
@@ -424,6 +429,8 @@ int ObjectFrontEnd::IntegrateResults() {
     });
     ++applied;
   }
+  std::lock_guard lock(stats_mutex_);
+  if (!stats_.object_latency_ms.empty()) stats_.object_latency_ms.back() += timer.ElapsedMs();
   return applied;
 }
 

@@ -86,10 +86,18 @@ struct FrontEndOptions {
 /// The paper's efficiency columns (ms unless said).
 struct FrontEndStats {
   std::vector<double> detection_ms;  ///< detection + matching + association per keyframe
-  /// Object latency (paper's table): from the keyframe that observed the object being handed
-  /// to the mapper (the placeholder or the new observation enters the map when the mapper gets
-  /// to it) to the reconstruction's result being in the map.
+  /// Object latency (the paper's table), per keyframe: how long object work holds the mapping
+  /// thread, from the start of the keyframe's Alg. 1 until the next keyframe's. It counts Alg. 1,
+  /// the reconstructions when they run inline (SR), and every integration of results meanwhile
+  /// (at the end of Alg. 1, between local BA iterations, on wake-ups). The paper reads this
+  /// column as the mapping-thread latency ("mapping latency peaks (> 500 ms)" in SR, "cutting the
+  /// mean map latency to one-third" in AR): what asynchronous reconstruction takes off the mapper.
   std::vector<double> object_latency_ms;
+  /// Result latency, per reconstruction: from the hand-over to the mapper of the keyframe that
+  /// observed the object (the placeholder or the new observation enters the map when the mapper
+  /// gets to it) to the reconstruction's result being in the map. Not in the paper's table; on
+  /// two cores the workers share the CPU with tracking and mapping, so AR shortens it less.
+  std::vector<double> result_latency_ms;
   /// The part of it after the task was created (queue wait + compute in AR, the inline
   /// reconstructions of the same keyframe in SR).
   std::vector<double> task_latency_ms;

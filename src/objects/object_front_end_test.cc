@@ -149,6 +149,15 @@ TEST_F(FrontEndTest, PoseAndShapeFitOnceAtMaxViewsThenRefinements) {
   const FrontEndStats stats = front_end.stats();
   EXPECT_EQ(stats.reconstructions, 6);
   EXPECT_EQ(stats.refinement_tasks, 4);
+  // Object latency is the mapper's time on objects, one figure per keyframe; in SR it holds the
+  // inline reconstructions (their compute time is measured inside it).
+  ASSERT_EQ(stats.object_latency_ms.size(), 12u);
+  ASSERT_EQ(stats.object_compute_ms.size(), 6u);
+  double latency = 0, compute = 0;
+  for (double ms : stats.object_latency_ms) latency += ms;
+  for (double ms : stats.object_compute_ms) compute += ms;
+  EXPECT_GE(latency, compute);
+  EXPECT_EQ(stats.result_latency_ms.size(), 6u);
 }
 
 // A fisheye sees a car 66° to the side (lying along the bearing, so it spans about 61–71°). The

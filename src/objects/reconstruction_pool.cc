@@ -1,7 +1,11 @@
 #include "objects/reconstruction_pool.h"
 
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <exception>
 #include <stdexcept>
 #include <string>
@@ -61,6 +65,7 @@ void ReconstructionPoolOptions::Check() const {
   if (workers < 0 || workers > 64) fail("workers", workers, "a value in [0, 64]");
   if (queue_capacity < 1) fail("queue_capacity", queue_capacity, "a value >= 1");
   if (result_capacity < 1) fail("result_capacity", result_capacity, "a value >= 1");
+  if (worker_nice < 0 || worker_nice > 19) fail("worker_nice", worker_nice, "a value in [0, 19]");
 }
 
 // Alg. 2 line 16, ReconstructShape(T): pose + shape optimisation, then the mesh.
@@ -177,6 +182,17 @@ void ReconstructionPool::Resume() {
 // Alg. 2 lines 13-17, one thread of the pool. Pop() returns nullopt only once Stop() has closed
 // the queue and it is empty, so the queued tasks are finished before the thread ends.
 void ReconstructionPool::Work() {
+  if (options_.worker_nice > 0) {
+    // Raising one's own niceness needs no privilege; on failure the worker runs at the
+    // caller's priority, which is only slower for tracking on a loaded machine.
+    const pid_t tid = gettid();
+    errno = 0;
+    const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(tid));
+    if ((nice == -1 && errno != 0) ||
+        setpriority(PRIO_PROCESS, static_cast<id_t>(tid), nice + options_.worker_nice) != 0) {
+      spdlog::warn("reconstruction worker: cannot lower its priority ({})", std::strerror(errno));
+    }
+  }
   while (std::optional<ReconstructionTask> task = tasks_.Pop()) {
     {
       // Detection priority: hold the popped task until Resume() (or Stop()).

@@ -75,6 +75,13 @@ struct ReconstructionPoolOptions {
   int workers = 2;             ///< worker threads (0: synchronous mode, SR); the paper uses 2
   int queue_capacity = 64;     ///< tasks waiting; Submit() blocks beyond that (DESIGN §4)
   int result_capacity = 1024;  ///< finished results not yet drained; workers block beyond that
+  /// Niceness added to the worker threads (Linux schedules each thread by its own nice value;
+  /// 0: as the caller). Workers should use the cores tracking and mapping leave idle, not take
+  /// cores from them: on 2 cores at 25 Hz the tracker needs most of one, and at equal priority
+  /// a burst of reconstructions made it drop frames. At 10 a worker gets about a tenth of the
+  /// share of a busy tracker or mapper thread (CFS weights 110 against 1024), and all it wants
+  /// when they wait.
+  int worker_nice = 10;
   /// Throws std::invalid_argument("ReconstructionPoolOptions.<field>: ...") naming the field.
   void Check() const;
 };

@@ -5,13 +5,18 @@
 #include "objects/reconstruction_pool.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <memory>
 #include <numbers>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -131,6 +136,49 @@ TEST(ReconstructionPoolOptionsTest, CheckNamesTheField) {
   o = {};
   o.result_capacity = 0;
   EXPECT_THROW(o.Check(), std::invalid_argument);
+  o = {};
+  o.worker_nice = 20;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+}
+
+// The nice value of each thread of this process (Linux: /proc/self/task/<tid>/stat field 19).
+std::vector<int> ThreadNiceValues() {
+  std::vector<int> values;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/task")) {
+    std::ifstream in(entry.path() / "stat");
+    std::string line;
+    std::getline(in, line);
+    const size_t close = line.rfind(')');  // the thread's name may hold spaces
+    if (close == std::string::npos) continue;
+    std::istringstream fields(line.substr(close + 2));
+    std::string field;
+    for (int i = 3; i <= 19 && fields >> field; ++i) {
+      if (i == 19) values.push_back(std::stoi(field));
+    }
+  }
+  return values;
+}
+
+// Workers lower their own priority by worker_nice, so that they take the cores tracking and
+// mapping leave idle; the caller's threads keep theirs.
+TEST(ReconstructionPoolNice, WorkersLowerTheirPriorityOnly) {
+  const int own = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));
+  if (own + 7 > 19) GTEST_SKIP() << "the test already runs at nice " << own;
+  ReconstructionPoolOptions options;
+  options.workers = 2;
+  options.worker_nice = 7;
+  ReconstructionPool pool(options);
+  int lowered = 0, others = 0;
+  for (int attempt = 0; attempt < 200 && lowered < 2; ++attempt) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    const std::vector<int> nice = ThreadNiceValues();
+    lowered = static_cast<int>(std::ranges::count(nice, own + 7));
+    others = static_cast<int>(nice.size()) - lowered;
+  }
+  EXPECT_EQ(lowered, 2);
+  EXPECT_GE(others, 1);  // this thread
+  EXPECT_EQ(getpriority(PRIO_PROCESS, static_cast<id_t>(gettid())), own);
+  pool.Stop();
 }
 
 TEST_F(ReconstructionPoolTest, AsyncEqualsSynchronousEqualsDirect) {

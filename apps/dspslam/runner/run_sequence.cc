@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <deque>
 #include <thread>
 
+#include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -117,7 +119,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   const int64_t lidar_offset_ns =
       settings.lidar ? std::llround(settings.lidar->time_offset_s * 1e9) : 0;
   const bool realtime = so.mode == system::RunMode::kRealtime;
-  const auto wall_start = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point wall_start;  // set when playback starts
   std::optional<int64_t> t_first;
   // Realtime playback: each event is handed over at its sensor time (scaled by the speed).
   auto wait_until = [&](int64_t t_ns) {
@@ -128,6 +130,31 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
         std::chrono::nanoseconds(static_cast<int64_t>((t_ns - *t_first) / options.realtime_speed));
     std::this_thread::sleep_until(due);
   };
+  // Preloading: the events up to the last frame fed and the scans up to the next frame.
+  std::deque<io::SensorEvent> preloaded;
+  if (options.preload) {
+    int frames = 0;
+    size_t bytes = 0;
+    core::Timer timer;
+    while (std::optional<io::SensorEvent> event = sequence.Next()) {
+      if (const auto* frame = std::get_if<io::CameraFrame>(&*event)) {
+        if (frames == total) break;
+        ++frames;
+        bytes += frame->image.total() * frame->image.elemSize();
+      }
+      preloaded.push_back(std::move(*event));
+    }
+    spdlog::info("preloaded {} frames ({:.0f} MB of images) and {} scans in {:.1f} s", frames,
+                 bytes / 1e6, preloaded.size() - frames, timer.ElapsedMs() / 1e3);
+  }
+  auto next_event = [&]() -> std::optional<io::SensorEvent> {
+    if (!options.preload) return sequence.Next();
+    if (preloaded.empty()) return std::nullopt;
+    io::SensorEvent event = std::move(preloaded.front());
+    preloaded.pop_front();
+    return event;
+  };
+  wall_start = std::chrono::steady_clock::now();
   sys.Start();
   int fed = 0;
   // A frame is handed over only after the scans that may cover its time: a scan stamped up to
@@ -171,7 +198,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     }
   };
   while (fed < total) {
-    std::optional<io::SensorEvent> event = sequence.Next();
+    std::optional<io::SensorEvent> event = next_event();
     if (!event) break;
     if (auto* scan = std::get_if<lidar::LidarScan>(&*event)) {
       const int64_t t_scan = scan->t_ns + lidar_offset_ns;
@@ -307,6 +334,7 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                     {"refinement_tasks", o.refinement_tasks},
                     {"detection_ms", SummaryJson(o.detection_ms)},
                     {"object_latency_ms", SummaryJson(o.object_latency_ms)},
+                    {"result_latency_ms", SummaryJson(o.result_latency_ms)},
                     {"task_latency_ms", SummaryJson(o.task_latency_ms)},
                     {"object_compute_ms", SummaryJson(o.object_compute_ms)},
                     {"mapper_objects_ms", SummaryJson(obj_ms)},

@@ -18,6 +18,11 @@ struct RunOptions {
   system::SystemOptions system;  ///< mode, tracking, mapping
   int max_frames = -1;           ///< stop after this many camera frames (-1: all)
   double realtime_speed = 1.0;   ///< realtime mode: playback speed (2: twice the sensor rate)
+  /// Read and decode every image and scan before playback starts, as a camera driver hands
+  /// over decoded frames: in realtime mode the PNG decoder (≈ 12 ms per 1242×375 colour frame
+  /// on a 2-core machine, a fifth of the CPU at 25 Hz) then does not compete with tracking
+  /// and mapping for the cores. Costs the decoded sequence in memory (≈ 1.4 MB a colour frame).
+  bool preload = false;
   /// Folder of per-frame 2D detections (`<frame>.json`, COCO RLE masks; the simulator writes
   /// detections/2d/): keypoints on masks of movable classes are kept out of tracking and the
   /// map (TrackingOptions::ignore_movable). Empty: no masks.

@@ -111,6 +111,28 @@ TEST(RunSequence, SyncModeIsAccurateAndDeterministic) {
   EXPECT_EQ(a.stats.map_points, b.stats.map_points);
 }
 
+// Preloading decodes the events first and plays the same ones: with a frame limit the same
+// frames and scans reach the system, so the deterministic sync mode gives the same trajectory.
+TEST(RunSequence, PreloadPlaysTheSameEvents) {
+  auto run = [](bool preload) {
+    std::unique_ptr<io::Sequence> seq = io::OpenSequence(TinySequence());
+    runner::RunOptions options;
+    options.system.mode = system::RunMode::kSync;
+    options.max_frames = 40;
+    options.preload = preload;
+    return runner::RunSequence(*seq, seq->info().settings, options);
+  };
+  const runner::RunOutput a = run(false), b = run(true);
+  EXPECT_EQ(b.frames_total, 40);
+  const io::Trajectory ta = runner::TrackedTrajectory(a), tb = runner::TrackedTrajectory(b);
+  ASSERT_EQ(ta.size(), tb.size());
+  ASSERT_GT(ta.size(), 30u);
+  for (size_t i = 0; i < ta.size(); ++i) {
+    EXPECT_EQ(ta[i].T_world_body.Matrix(), tb[i].T_world_body.Matrix()) << "frame " << i;
+  }
+  EXPECT_EQ(a.stats.map_points, b.stats.map_points);
+}
+
 TEST(RunSequence, OfflineModeIsAccurate) {
   ExpectAccurate(TinySequence(), RunTiny(system::RunMode::kOffline), "offline", kTinyBar);
 }
