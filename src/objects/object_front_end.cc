@@ -65,20 +65,35 @@ static SE3 BoxInCamera(const detect::Detection3D& d, const SE3& T_cam_lidar) {
 
 // LiDAR points (LiDAR frame, z up) in a box of size `dimensions` centred at T_lidar_box, at least
 // `clearance` above its bottom; counting stops at `enough`.
-static int PointsInBox(const std::vector<Vec3>& points_lidar, const SE3& T_lidar_box,
-                       const Vec3& dimensions, double clearance, int enough) {
-  const SE3 T_box_lidar = T_lidar_box.Inverse();
-  const Vec3 half = 0.5 * dimensions;
-  const double r_sq = half.head<2>().squaredNorm();
-  const Vec3& c = T_lidar_box.translation();
+// A box in the LiDAR frame, for point-in-box tests (ground clearance from its bottom).
+struct LidarBox {
+  LidarBox(const SE3& T_lidar_box, const Vec3& dimensions, double clearance)
+      : T_box_lidar(T_lidar_box.Inverse()),
+        centre(T_lidar_box.translation()),
+        half(0.5 * dimensions),
+        r_sq(half.head<2>().squaredNorm()),
+        clearance(clearance) {}
+  bool Holds(const Vec3& p) const {
+    if ((p - centre).head<2>().squaredNorm() > r_sq) return false;  // cheap test first
+    const Vec3 q = T_box_lidar * p;
+    return std::abs(q.x()) <= half.x() && std::abs(q.y()) <= half.y() && q.z() <= half.z() &&
+           q.z() >= clearance - half.z();
+  }
+  SE3 T_box_lidar;
+  Vec3 centre, half;
+  double r_sq, clearance;
+};
+
+// Points of `box` that no box of `others` holds, counted up to `enough`.
+static int PointsInBox(const std::vector<Vec3>& points_lidar, const LidarBox& box,
+                       const std::vector<LidarBox>& others, int enough) {
   int n = 0;
   for (const Vec3& p : points_lidar) {
-    if ((p - c).head<2>().squaredNorm() > r_sq) continue;
-    const Vec3 q = T_box_lidar * p;
-    if (std::abs(q.x()) <= half.x() && std::abs(q.y()) <= half.y() && q.z() <= half.z() &&
-        q.z() >= clearance - half.z() && ++n >= enough) {
-      break;
+    if (!box.Holds(p) ||
+        std::ranges::any_of(others, [&](const LidarBox& b) { return b.Holds(p); })) {
+      continue;
     }
+    if (++n >= enough) break;
   }
   return n;
 }
@@ -132,12 +147,12 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   }
   const camera::CameraModel& projection =
       virtual_ ? static_cast<const camera::CameraModel&>(virtual_->pinhole()) : *camera_;
+  std::vector<ProjectedDetection3D> projected;
   if (!dets2d.empty() && !dets3d.empty()) {
     if (virtual_) {
       for (detect::Detection2D& d : dets2d)
         d.mask = camera::RectifyMaskByContour(d.mask, *virtual_);
     }
-    std::vector<ProjectedDetection3D> projected;
     for (size_t k = 0; k < dets3d.size(); ++k) {
       projected.push_back({dets3d[k].cls, ProjectToPixels(box_points[k], projection)});
     }
@@ -158,7 +173,14 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     std::vector<std::vector<Vec3>> kept_points;
     std::vector<int> kept_masks;
     for (size_t k = 0; k < dets3d.size(); ++k) {
-      if (mask_of[k] < 0) continue;
+      if (mask_of[k] < 0) {
+        spdlog::debug(
+            "objects: keyframe {} box {} ({}, source {}) matched no mask: {} points, {} "
+            "in the image",
+            in.keyframe, k, dets3d[k].cls, dets3d[k].source_id, box_points[k].size(),
+            k < projected.size() ? projected[k].pixels.size() : 0);
+        continue;
+      }
       kept.push_back(std::move(dets3d[k]));
       kept_points.push_back(std::move(box_points[k]));
       kept_masks.push_back(mask_of[k]);
@@ -179,10 +201,28 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   const SE3 T_lidar_world = T_lidar_cam * in.T_world_cam.Inverse();
   for (const map::MapObject& o : map_->Objects()) {
     if (o.segment != in.segment) continue;
-    const bool occupied =
-        !o.moving && PointsInBox(points_lidar, T_lidar_world * o.T_world_obj, o.dimensions,
-                                 options_.ground_clearance_m,
-                                 options_.occupied_min_points) >= options_.occupied_min_points;
+    // Occupied: the object's box still holds points of the keyframe, other than those of a
+    // same-class candidate it would have moved to. A walking pedestrian (≈ 0.55 m a keyframe on
+    // the fisheye preset) overlaps its last box: those points are its own, in its new box, and
+    // counting them held it to the footprint gate (±0.3 m), so it became a new object in every
+    // keyframe and was culled.
+    bool occupied = false;
+    if (!o.moving) {
+      std::vector<LidarBox> displaced;
+      for (size_t k = 0; k < dets3d.size(); ++k) {
+        // The moving rule's distance: the candidate is one the object would have moved to.
+        if (dets3d[k].cls == o.cls &&
+            (o.T_world_obj.translation() - candidates[k].position).norm() >
+                MovingThreshold(o.cls)) {
+          displaced.emplace_back(T_lidar_cam * T_cam_box[k], dets3d[k].dimensions, 0.0);
+        }
+      }
+      occupied =
+          PointsInBox(
+              points_lidar,
+              LidarBox(T_lidar_world * o.T_world_obj, o.dimensions, options_.ground_clearance_m),
+              displaced, options_.occupied_min_points) >= options_.occupied_min_points;
+    }
     MapObjectState state{o.id, o.cls, o.T_world_obj.translation(), true};
     // The footprint gate is part of the class-aware association; the fixed-radius baseline of
     // the ablation keeps its one radius for every object.

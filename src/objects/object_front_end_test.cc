@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "camera/camera_test_util.h"
@@ -29,23 +30,23 @@ SE3 CameraFromLidar() {
   return SE3(R, Vec3::Zero());
 }
 
-// The car class's mean shape in metres (object frame: x forward, z up, centred on its box),
-// 4.4 m long: what LiDAR returns lie on.
+// A class's mean shape in metres (object frame: x forward, z up, centred on its box), scaled
+// to a length: what LiDAR returns lie on.
 struct Surface {
   shape::Mesh mesh;
   Vec3 dimensions;
 };
 
-Surface CarSurface() {
+Surface ClassSurface(const std::string& cls, float length_m) {
   const shape::SdfDecoder decoder =
-      shape::SdfDecoder::Load(testing::SourceDir() / "models" / "car.dsdf");
+      shape::SdfDecoder::Load(testing::SourceDir() / "models" / (cls + ".dsdf"));
   Surface s{shape::DecoderMesh(decoder, decoder.mean_code(), 32), Vec3::Zero()};
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e9f), hi = -lo;
   for (const Eigen::Vector3f& v : s.mesh.vertices) {
     lo = lo.cwiseMin(v);
     hi = hi.cwiseMax(v);
   }
-  const float scale = 4.4f / (hi.x() - lo.x());
+  const float scale = length_m / (hi.x() - lo.x());
   for (Eigen::Vector3f& v : s.mesh.vertices) v = (v - 0.5f * (lo + hi)) * scale;
   s.dimensions = ((hi - lo) * scale).cast<double>();
   return s;
@@ -58,9 +59,10 @@ struct Car {
   std::vector<Vec3> points_lidar;
 };
 
-Car MakeCar(const Surface& surface, double x, double y, double yaw, std::mt19937* rng) {
+Car MakeCar(const Surface& surface, double x, double y, double yaw, std::mt19937* rng,
+            const std::string& cls = "car", double keep_share = 0.15) {
   Car car;
-  car.box.cls = "car";
+  car.box.cls = cls;
   car.box.score = 0.9;
   car.box.dimensions = surface.dimensions;
   car.box.centre = Vec3(x, y, -1.7 + 0.5 * surface.dimensions.z());
@@ -74,8 +76,8 @@ Car MakeCar(const Surface& surface, double x, double y, double yaw, std::mt19937
     const Vec3 c = surface.mesh.vertices[t[2]].cast<double>();
     const Vec3 p = R * ((a + b + c) / 3.0) + car.box.centre;
     const Vec3 normal = R * (b - a).cross(c - a);
-    // Faces the sensor, above the ground clearance, and about 400 of them.
-    if (normal.dot(p) >= 0 || p.z() < -1.5 || keep(*rng) > 0.15) continue;
+    // Faces the sensor, above the ground clearance, and a share of them (about 400 of a car).
+    if (normal.dot(p) >= 0 || p.z() < -1.5 || keep(*rng) > keep_share) continue;
     car.points_lidar.push_back(p + Vec3(noise(*rng), noise(*rng), noise(*rng)));
   }
   return car;
@@ -101,7 +103,7 @@ class FrontEndTest : public ::testing::Test {
 
   std::shared_ptr<const camera::CameraModel> camera_;
   SE3 T_cam_lidar_ = CameraFromLidar();
-  Surface surface_ = CarSurface();
+  Surface surface_ = ClassSurface("car", 4.4f);
   ObjectsOptions objects_;
   FrontEndOptions options_;
 };
@@ -131,6 +133,26 @@ TEST_F(FrontEndTest, MovingObjectFacesItsMotion) {
                     .norm(),
                 0, 1e-9);
   }
+}
+
+// A pedestrian walking 0.55 m a keyframe along the LiDAR's x axis (the fisheye preset's
+// walkers) overlaps its last box with its new one. Those points are its own: it is not held to
+// the footprint gate (±0.3 m along) as a standing one is, so it stays one object, flagged
+// moving, instead of a new object in every keyframe.
+TEST_F(FrontEndTest, WalkingPedestrianStaysOneObject) {
+  const Surface walker = ClassSurface("pedestrian", 0.8f);
+  map::Map map;
+  ObjectFrontEnd front_end(camera_, T_cam_lidar_, objects_, options_, &map);
+  std::mt19937 rng(5);
+  for (int i = 0; i < 4; ++i) {
+    const Car p = MakeCar(walker, 8.0 + 0.55 * i, 2.0, 0.0, &rng, "pedestrian", 1.0);
+    ASSERT_GE(p.points_lidar.size(), 40u);
+    front_end.ProcessKeyframe(Keyframe(i, p));
+  }
+  front_end.Finish();
+  ASSERT_EQ(map.Objects().size(), 1u);
+  EXPECT_TRUE(map.Objects()[0].moving);
+  EXPECT_EQ(map.Objects()[0].observations.size(), 4u);
 }
 
 // A parked car seen in 12 keyframes: a task every refine_every (2) observations, 6 in all. The
