@@ -63,9 +63,8 @@ static SE3 BoxInCamera(const detect::Detection3D& d, const SE3& T_cam_lidar) {
   return T_cam_lidar * SE3(yaw.toRotationMatrix(), d.centre);
 }
 
-// LiDAR points (LiDAR frame, z up) in a box of size `dimensions` centred at T_lidar_box, at least
-// `clearance` above its bottom; counting stops at `enough`.
-// A box in the LiDAR frame, for point-in-box tests (ground clearance from its bottom).
+// A box of size `dimensions` centred at T_lidar_box (LiDAR frame, z up): Holds() is true for
+// points inside it at least `clearance` above its bottom.
 struct LidarBox {
   LidarBox(const SE3& T_lidar_box, const Vec3& dimensions, double clearance)
       : T_box_lidar(T_lidar_box.Inverse()),
@@ -84,7 +83,7 @@ struct LidarBox {
   double r_sq, clearance;
 };
 
-// Points of `box` that no box of `others` holds, counted up to `enough`.
+// Points `box` holds and no box of `others` does; counting stops at `enough`.
 static int PointsInBox(const std::vector<Vec3>& points_lidar, const LidarBox& box,
                        const std::vector<LidarBox>& others, int enough) {
   int n = 0;
