@@ -85,13 +85,14 @@ class ContourRectifier {
     if (options_.failed_points == FailedPointPolicy::kDrop) return std::nullopt;
     // Clamp: keep the point's direction around the axis, put it just in front of the virtual
     // image plane, so the polygon still runs off the image on the correct side.
-    Vec2 dir;
-    if (const auto bearing = vc_.source().Unproject(raw_uv)) {
-      dir = bearing->head<2>();
+    Vec3 bearing;
+    if (const auto b = vc_.source().Unproject(raw_uv)) {
+      bearing = *b;
     } else {
       const CameraOptions& o = vc_.source().options();
-      dir = Vec2((raw_uv.x() - o.cx) / o.fx, (raw_uv.y() - o.cy) / o.fy);
+      bearing = Vec3((raw_uv.x() - o.cx) / o.fx, (raw_uv.y() - o.cy) / o.fy, 0.0);
     }
+    const Vec2 dir = (vc_.R_virtual_source() * bearing).head<2>();
     if (!(dir.norm() > 0)) return std::nullopt;
     const double z = options_.clamp_bearing_z;
     const Vec2 xy = dir.normalized() * std::sqrt(1 - z * z);

@@ -1,5 +1,7 @@
 #include "camera/virtual_pinhole.h"
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -41,16 +43,26 @@ VirtualPinhole VirtualPinhole::ForFieldOfView(std::shared_ptr<const CameraModel>
                         height);
 }
 
+VirtualPinhole VirtualPinhole::Turned(double yaw_rad) const {
+  VirtualPinhole turned = *this;
+  // R_source_virtual takes the virtual axis z to (sin yaw, 0, cos yaw).
+  turned.R_virtual_source_ =
+      Eigen::AngleAxisd(yaw_rad, Vec3::UnitY()).toRotationMatrix().transpose();
+  return turned;
+}
+
 std::optional<Vec2> VirtualPinhole::RectifyPoint(const Vec2& raw_uv) const {
   const auto bearing = source_->Unproject(raw_uv);
-  if (!bearing || !(bearing->z() >= kMinBearingZ)) return std::nullopt;
-  return pinhole_.Project(*bearing);
+  if (!bearing) return std::nullopt;
+  const Vec3 b = R_virtual_source_ * *bearing;
+  if (!(b.z() >= kMinBearingZ)) return std::nullopt;
+  return pinhole_.Project(b);
 }
 
 std::optional<Vec2> VirtualPinhole::DistortPoint(const Vec2& virtual_uv) const {
   const auto bearing = pinhole_.Unproject(virtual_uv);  // ideal pinhole: always succeeds
   if (!bearing) return std::nullopt;
-  return source_->Project(*bearing);
+  return source_->Project(R_virtual_source_.transpose() * *bearing);
 }
 
 std::vector<std::optional<Vec2>> VirtualPinhole::RectifyPoints(

@@ -30,6 +30,11 @@ class VirtualPinhole {
   /// (0 < fov_deg < 180): f = (width/2) / tan(fov/2).
   static VirtualPinhole ForFieldOfView(std::shared_ptr<const CameraModel> source, double fov_deg,
                                        int width, int height);
+  /// The same pinhole turned about the camera's y axis (down) by yaw_rad: its optical axis is
+  /// (sin yaw, 0, cos yaw) in the source camera frame (positive: to the right). Several turned
+  /// pinholes cover a fisheye's field of view, which one pinhole cannot (it needs < 180°, and
+  /// its resolution falls towards the centre as its field of view grows).
+  VirtualPinhole Turned(double yaw_rad) const;
 
   /// Raw (source) pixel → virtual pinhole pixel; nullopt when the source cannot unproject it
   /// or its bearing is behind / within kMinBearingZ of the virtual image plane.
@@ -41,6 +46,8 @@ class VirtualPinhole {
   std::vector<std::optional<Vec2>> DistortPoints(const std::vector<Vec2>& virtual_uv) const;
 
   const Pinhole& pinhole() const { return pinhole_; }
+  /// Source camera frame → the virtual camera's frame (identity unless Turned()).
+  const geometry::Mat3& R_virtual_source() const { return R_virtual_source_; }
   const CameraModel& source() const { return *source_; }
   int width() const { return pinhole_.width(); }
   int height() const { return pinhole_.height(); }
@@ -48,6 +55,7 @@ class VirtualPinhole {
  private:
   std::shared_ptr<const CameraModel> source_;
   Pinhole pinhole_;
+  geometry::Mat3 R_virtual_source_ = geometry::Mat3::Identity();
 };
 
 }  // namespace dspslam::camera

@@ -48,6 +48,29 @@ TEST(VirtualPinhole, ForFieldOfViewCoversTheAngle) {
   EXPECT_THROW(VirtualPinhole::ForFieldOfView(Fisheye(), 90, 0, 600), std::invalid_argument);
 }
 
+// Turned by +70°, the pinhole looks to the right: the fisheye pixel of the bearing 70° right of
+// the axis rectifies to its principal point, one 100° right lies 30° right of its axis, and
+// rectify / distort stay inverse to each other.
+TEST(VirtualPinhole, TurnedLooksToTheSide) {
+  const std::shared_ptr<const CameraModel> fisheye = Fisheye();
+  const VirtualPinhole vp =
+      VirtualPinhole::ForFieldOfView(fisheye, 100, 800, 600).Turned(70 * kDeg);
+  const auto at = [&](double deg) {
+    return *fisheye->Project(Vec3(std::sin(deg * kDeg), 0, std::cos(deg * kDeg)));
+  };
+  const auto centre = vp.RectifyPoint(at(70));
+  ASSERT_TRUE(centre);
+  EXPECT_NEAR((*centre - Vec2(399.5, 299.5)).norm(), 0, 1e-6);
+  const auto side = vp.RectifyPoint(at(100));
+  ASSERT_TRUE(side);
+  const double f = vp.pinhole().options().fx;
+  EXPECT_NEAR(side->x(), 399.5 + f * std::tan(30 * kDeg), 1e-6);
+  EXPECT_FALSE(vp.RectifyPoint(at(-30)));  // 100° left of its axis: behind its image plane
+  const auto back = vp.DistortPoint(*side);
+  ASSERT_TRUE(back);
+  EXPECT_NEAR((*back - at(100)).norm(), 0, 1e-6);
+}
+
 // Rectify then distort gives the raw pixel back, over every raw pixel the pinhole can take.
 TEST(VirtualPinhole, RectifyDistortRoundTrip) {
   const VirtualPinhole vp = VirtualPinhole::ForFieldOfView(Fisheye(), 150, 1280, 960);

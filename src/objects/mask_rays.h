@@ -13,6 +13,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "camera/camera_model.h"
+#include "camera/virtual_pinhole.h"
 #include "geometry/types.h"
 #include "shape/render_term.h"
 
@@ -30,6 +31,14 @@ struct MaskRayOptions {
 std::vector<shape::DepthRay> MaskRays(const std::vector<geometry::Vec3>& points_cam,
                                       const cv::Mat& mask, const cv::Mat& any_mask,
                                       const camera::CameraModel& projection,
+                                      const MaskRayOptions& options);
+
+/// The same for a mask rectified into a virtual pinhole that may be turned (a fisheye's mask
+/// cameras, camera::VirtualPinhole::Turned): points_cam and the rays are in the real camera's
+/// frame (z = 1, depth along its z); rays 90° or more from its axis are left out.
+std::vector<shape::DepthRay> MaskRays(const std::vector<geometry::Vec3>& points_cam,
+                                      const cv::Mat& mask, const cv::Mat& any_mask,
+                                      const camera::VirtualPinhole& mask_camera,
                                       const MaskRayOptions& options);
 
 }  // namespace dspslam::objects

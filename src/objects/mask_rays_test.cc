@@ -4,7 +4,12 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
 #include "camera/pinhole.h"
+#include "camera/virtual_pinhole.h"
 
 namespace dspslam::objects {
 namespace {
@@ -62,6 +67,40 @@ TEST(MaskRays, ForegroundThroughPointsInTheMaskBackgroundOffEveryMask) {
   EXPECT_EQ(fg, 30);
   EXPECT_GT(bg, 20);  // the ring around the box holds far more than 40 grid pixels ...
   EXPECT_LE(bg, 40);  // ... of which at most the wanted number are kept
+}
+
+// Through a virtual pinhole turned by 60° (a fisheye's side mask camera): the rays come back in
+// the camera's frame, each foreground ray through its LiDAR point (direction × depth = point),
+// each background ray through a pixel off every mask of the turned image.
+TEST(MaskRays, TurnedMaskCameraGivesRaysInTheCameraFrame) {
+  const auto source =
+      std::make_shared<camera::Pinhole>(camera::Pinhole::Ideal(100, 100, 99.5, 49.5, kW, kH));
+  const camera::VirtualPinhole turned = camera::VirtualPinhole(source).Turned(60.0 * M_PI / 180.0);
+  const Scene s;  // its points and masks, now in the turned camera's frame and image
+  std::vector<Vec3> points_cam;
+  for (const Vec3& p : s.points) points_cam.push_back(turned.R_virtual_source().transpose() * p);
+  MaskRayOptions o;
+  o.foreground = 30;
+  o.background = 40;
+  const std::vector<shape::DepthRay> rays = MaskRays(points_cam, s.mask, s.any, turned, o);
+  int fg = 0, bg = 0;
+  for (const shape::DepthRay& r : rays) {
+    EXPECT_NEAR(r.direction.z(), 1.0, 1e-12);
+    const Vec3 in_turned = turned.R_virtual_source() * r.direction;
+    if (r.background) {
+      ++bg;
+      EXPECT_FALSE(s.On(s.any, in_turned / in_turned.z()));
+      continue;
+    }
+    ++fg;
+    const Vec3 point = r.direction * r.depth;
+    double nearest = 1e9;
+    for (const Vec3& p : points_cam) nearest = std::min(nearest, (p - point).norm());
+    EXPECT_LT(nearest, 1e-9);
+    EXPECT_TRUE(s.On(s.mask, in_turned / in_turned.z()));
+  }
+  EXPECT_EQ(fg, 30);
+  EXPECT_GT(bg, 20);
 }
 
 TEST(MaskRays, ForegroundRaysSpreadOverTheMaskAndCountsCap) {

@@ -83,7 +83,14 @@ Eigen::MatrixXd ScoreMatrix(const std::vector<ProjectedDetection3D>& dets3d,
   for (Eigen::Index i = 0; i < n3; ++i) {
     for (Eigen::Index j = 0; j < n2; ++j) {
       if (!class_agnostic && dets3d[i].cls != masks[j].cls) continue;
-      S(i, j) = ShareInside(dets3d[i].pixels, masks[j]);
+      if (masks[j].views.empty()) {
+        S(i, j) = ShareInside(dets3d[i].pixels, masks[j]);
+      } else {
+        const auto v = static_cast<size_t>(dets3d[i].view);
+        const bool seen = v < masks[j].views.size() && !masks[j].views[v].empty();
+        S(i, j) =
+            seen ? ShareInside(dets3d[i].pixels, {masks[j].cls, masks[j].views[v], {}, {}}) : 0.0;
+      }
     }
   }
   return S;

@@ -38,6 +38,7 @@ class ClassRegistry;
 struct ProjectedDetection3D {
   std::string cls;
   std::vector<cv::Point> pixels;  ///< integer pixels (x = column, y = row) of its points
+  int view = 0;  ///< the image its pixels are in when masks come in several (MaskView::views)
 };
 
 /// A 2D detection as the matching sees it (a view into a detect::Detection2D).
@@ -45,6 +46,10 @@ struct MaskView {
   std::string cls;
   cv::Mat mask;    ///< CV_8U, non-zero inside; may be empty (then `box` is the region)
   cv::Rect2d box;  ///< pixel edges, used when mask is empty
+  /// When not empty: the mask in each of several images (a fisheye's turned virtual pinholes),
+  /// used instead of `mask` and `box`; a 3D detection of view v is scored against views[v],
+  /// and an empty views[v] (the mask is not in that image) scores 0.
+  std::vector<cv::Mat> views = {};
 };
 
 /// One accepted pair.
@@ -77,8 +82,9 @@ std::vector<MaskView> ToMaskViews(const std::vector<detect::Detection2D>& detect
 /// that is not CV_8U single-channel.
 double ShareInside(const std::vector<cv::Point>& pixels, const MaskView& region);
 
-/// The score matrix S of Eq. 1 (n3D × n2D): the share of points inside, −1 for different
-/// classes. class_agnostic = true scores every pair (the baseline).
+/// The score matrix S of Eq. 1 (n3D × n2D): the share of points inside (in the detection's
+/// view when the masks have views), −1 for different classes. class_agnostic = true scores every
+/// pair (the baseline).
 Eigen::MatrixXd ScoreMatrix(const std::vector<ProjectedDetection3D>& dets3d,
                             const std::vector<MaskView>& masks, bool class_agnostic = false);
 

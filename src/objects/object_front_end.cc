@@ -33,6 +33,7 @@ void FrontEndOptions::Check() const {
   if (cull_after_keyframes < 1) fail("cull_after_keyframes must be >= 1");
   if (mesh_resolution < 0) fail("mesh_resolution must be >= 0");
   if (!(mask_fov_deg >= 0 && mask_fov_deg < 180)) fail("mask_fov_deg must be in [0, 180)");
+  if (!(mask_turn_deg >= 0 && mask_turn_deg < 90)) fail("mask_turn_deg must be in [0, 90)");
 }
 
 ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera,
@@ -49,12 +50,56 @@ ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera
   // Fisheye masks are rectified into a virtual pinhole before the points are projected there
   // (paper, "Object Candidate Generation"); a pinhole camera uses its raw masks directly.
   if (camera_->options().type == camera::CameraType::kKannalaBrandt8) {
-    virtual_ =
+    const camera::VirtualPinhole centre =
         options_.mask_fov_deg > 0
-            ? std::make_unique<camera::VirtualPinhole>(camera::VirtualPinhole::ForFieldOfView(
-                  camera_, options_.mask_fov_deg, camera_->width(), camera_->height()))
-            : std::make_unique<camera::VirtualPinhole>(camera_);
+            ? camera::VirtualPinhole::ForFieldOfView(camera_, options_.mask_fov_deg,
+                                                     camera_->width(), camera_->height())
+            : camera::VirtualPinhole(camera_);
+    mask_cameras_.push_back(centre);
+    if (options_.mask_turn_deg > 0) {
+      const double turn = options_.mask_turn_deg * std::numbers::pi / 180;
+      mask_cameras_.push_back(centre.Turned(-turn));
+      mask_cameras_.push_back(centre.Turned(turn));
+    }
   }
+}
+
+// The mask camera whose axis is nearest the bearing of `p_cam` (index into mask_cameras_).
+static int NearestMaskCamera(const std::vector<camera::VirtualPinhole>& cameras,
+                             const Vec3& p_cam) {
+  int best = 0;
+  double best_z = -2;
+  for (size_t c = 0; c < cameras.size(); ++c) {
+    const double z = (cameras[c].R_virtual_source() * p_cam.normalized()).z();
+    if (z > best_z) {
+      best_z = z;
+      best = static_cast<int>(c);
+    }
+  }
+  return best;
+}
+
+// A mask in each mask camera whose image holds its box's centre (empty Mat elsewhere).
+static std::vector<cv::Mat> RectifyIntoMaskCameras(
+    const detect::Detection2D& d, const std::vector<camera::VirtualPinhole>& cameras) {
+  std::vector<cv::Mat> out(cameras.size());
+  const geometry::Vec2 centre(d.box.x + 0.5 * d.box.width, d.box.y + 0.5 * d.box.height);
+  for (size_t c = 0; c < cameras.size(); ++c) {
+    const std::optional<geometry::Vec2> uv = cameras[c].RectifyPoint(centre);
+    if (uv && cameras[c].pinhole().InImage(*uv)) {
+      out[c] = camera::RectifyMaskByContour(d.mask, cameras[c]);
+    }
+  }
+  return out;
+}
+
+// Points of the camera frame in a mask camera's frame.
+static std::vector<Vec3> InMaskCamera(const std::vector<Vec3>& points_cam,
+                                      const camera::VirtualPinhole& camera) {
+  std::vector<Vec3> out;
+  out.reserve(points_cam.size());
+  for (const Vec3& p : points_cam) out.push_back(camera.R_virtual_source() * p);
+  return out;
 }
 
 // The box frame (x forward, y left, z up after the yaw about the LiDAR's z) in the camera.
@@ -144,18 +189,29 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   for (const detect::Detection2D& d : in.detections_2d) {
     if (registry_.Passes(d)) dets2d.push_back(d);
   }
-  const camera::CameraModel& projection =
-      virtual_ ? static_cast<const camera::CameraModel&>(virtual_->pinhole()) : *camera_;
+  // Fisheye: each mask rectified into the mask cameras that see it (rectified[j][c]), each
+  // box projected into the one nearest its bearing (view_of[k]).
+  std::vector<std::vector<cv::Mat>> rectified(dets2d.size());
+  std::vector<int> view_of(dets3d.size(), 0);
   std::vector<ProjectedDetection3D> projected;
   if (!dets2d.empty() && !dets3d.empty()) {
-    if (virtual_) {
-      for (detect::Detection2D& d : dets2d)
-        d.mask = camera::RectifyMaskByContour(d.mask, *virtual_);
+    std::vector<MaskView> masks = ToMaskViews(dets2d);
+    for (size_t j = 0; j < dets2d.size() && !mask_cameras_.empty(); ++j) {
+      masks[j].views = rectified[j] = RectifyIntoMaskCameras(dets2d[j], mask_cameras_);
     }
     for (size_t k = 0; k < dets3d.size(); ++k) {
-      projected.push_back({dets3d[k].cls, ProjectToPixels(box_points[k], projection)});
+      if (mask_cameras_.empty()) {
+        projected.push_back({dets3d[k].cls, ProjectToPixels(box_points[k], *camera_)});
+        continue;
+      }
+      const int c = NearestMaskCamera(mask_cameras_, T_cam_lidar_ * dets3d[k].centre);
+      view_of[k] = c;
+      projected.push_back({dets3d[k].cls,
+                           ProjectToPixels(InMaskCamera(box_points[k], mask_cameras_[c]),
+                                           mask_cameras_[c].pinhole()),
+                           c});
     }
-    const MatchingResult m = MatchDetections(projected, ToMaskViews(dets2d), registry_);
+    const MatchingResult m = MatchDetections(projected, masks, registry_);
     std::lock_guard lock(stats_mutex_);
     for (const MaskMatch& match : m.matches) {
       mask_of[match.det3d] = match.det2d;
@@ -170,7 +226,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     // With a 2D detector only matched pairs are valid candidates (Alg. 1 line 3: D_valid).
     std::vector<detect::Detection3D> kept;
     std::vector<std::vector<Vec3>> kept_points;
-    std::vector<int> kept_masks;
+    std::vector<int> kept_masks, kept_views;
     for (size_t k = 0; k < dets3d.size(); ++k) {
       if (mask_of[k] < 0) {
         spdlog::debug(
@@ -183,10 +239,12 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       kept.push_back(std::move(dets3d[k]));
       kept_points.push_back(std::move(box_points[k]));
       kept_masks.push_back(mask_of[k]);
+      kept_views.push_back(view_of[k]);
     }
     dets3d = std::move(kept);
     box_points = std::move(kept_points);
     mask_of = std::move(kept_masks);
+    view_of = std::move(kept_views);
   }
   // Class-aware map association (Alg. 1 lines 5–10) against this segment's objects.
   std::vector<ObjectCandidate> candidates;
@@ -252,7 +310,11 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     ob.has_mask = mask_of[k] >= 0;
     return ob;
   };
-  cv::Mat any_mask;  // every instance of the frame, for the background rays (built when needed)
+  // Every instance of the frame, for the background rays, per mask camera (built when needed).
+  std::vector<cv::Mat> any_mask(std::max<size_t>(1, mask_cameras_.size()));
+  auto mask_in_view = [&](int j, int view) -> const cv::Mat& {
+    return mask_cameras_.empty() ? dets2d[j].mask : rectified[j][view];
+  };
   auto make_task = [&](map::ObjectId id, int k) {
     ObjectRecord& rec = records_[id];
     ReconstructionTask task;
@@ -276,13 +338,18 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     // With a mask, the view's render-term rays too (the paper's mask term); without one the
     // object is fitted by the surface term alone.
     if (mask_of[k] >= 0) {
-      if (any_mask.empty()) {
-        any_mask = cv::Mat::zeros(dets2d[mask_of[k]].mask.size(), CV_8U);
-        for (const detect::Detection2D& d : dets2d) {
-          if (d.mask.size() == any_mask.size()) any_mask.setTo(255, d.mask);
+      const int v = view_of[k];
+      const cv::Mat& mask = mask_in_view(mask_of[k], v);
+      cv::Mat& any = any_mask[v];
+      if (any.empty()) {
+        any = cv::Mat::zeros(mask.size(), CV_8U);
+        for (size_t j = 0; j < dets2d.size(); ++j) {
+          const cv::Mat& m = mask_in_view(static_cast<int>(j), v);
+          if (m.size() == any.size()) any.setTo(255, m);
         }
       }
-      obs.rays = MaskRays(pts, dets2d[mask_of[k]].mask, any_mask, projection, options_.rays);
+      obs.rays = mask_cameras_.empty() ? MaskRays(pts, mask, any, *camera_, options_.rays)
+                                       : MaskRays(pts, mask, any, mask_cameras_[v], options_.rays);
     }
     rec.views.push_back({in.T_world_cam, std::move(obs)});
     while (static_cast<int>(rec.views.size()) > options_.max_views) rec.views.pop_front();

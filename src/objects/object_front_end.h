@@ -74,12 +74,17 @@ struct FrontEndOptions {
   /// Spurious objects: one seen in no keyframe but its first after this many keyframes is
   /// removed (a false detection is rarely repeated; a real object near the route is).
   int cull_after_keyframes = 4;
-  /// Fisheye cameras: horizontal field of view (degrees, < 180) of the virtual pinhole the masks
-  /// are rectified into and the LiDAR points projected into for the 2D–3D matching. 0: the
-  /// camera's own focal length, which crops the periphery a fisheye is chosen for (118° on the
-  /// fisheye preset: on seed 3 pedestrians 9 m to the side had all their points outside it and
-  /// were never matched). 140°: recall on fisheye seeds 1 / 2 / 3 100 / 88 / 74 % → 96 / 96 / 86 %.
-  double mask_fov_deg = 140.0;
+  /// Fisheye cameras: the masks are rectified into virtual pinholes, and the LiDAR points
+  /// projected there, for the 2D–3D matching and the render term's rays. mask_fov_deg is each
+  /// pinhole's horizontal field of view (degrees, < 180; 0: the camera's own focal length);
+  /// with mask_turn_deg > 0 two more pinholes are turned by ± mask_turn_deg about the camera's
+  /// vertical axis, and each box uses the one nearest its bearing. One pinhole of the camera's
+  /// focal length covered 118° on the fisheye preset, one of 140° ±70°: objects farther to the
+  /// side had all their points outside it (seed 3: four pedestrians and a motorcycle). Three of
+  /// 100° turned by 60° cover ±110° (a 190° lens) and keep 2.3× the centre resolution of the
+  /// 140° one (focal length 430 px against 186 px at 1024 px width).
+  double mask_fov_deg = 100.0;
+  double mask_turn_deg = 60.0;
   void Check() const;
 };
 
@@ -150,7 +155,9 @@ class ObjectFrontEnd {
   };
 
   std::shared_ptr<const camera::CameraModel> camera_;
-  std::unique_ptr<camera::VirtualPinhole> virtual_;  // set for fisheye cameras (mask rectification)
+  /// Fisheye cameras: the virtual pinholes of the mask rectification (FrontEndOptions
+  /// mask_fov_deg, mask_turn_deg); empty for a pinhole camera, whose raw masks are used.
+  std::vector<camera::VirtualPinhole> mask_cameras_;
   geometry::SE3 T_cam_lidar_;
   ClassRegistry registry_;
   FrontEndOptions options_;

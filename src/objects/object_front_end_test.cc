@@ -182,13 +182,15 @@ TEST_F(FrontEndTest, PoseAndShapeFitOnceAtMaxViewsThenRefinements) {
   EXPECT_EQ(stats.result_latency_ms.size(), 6u);
 }
 
-// A fisheye sees a car 66° to the side (lying along the bearing, so it spans about 61–71°). The
-// virtual pinhole of the camera's own focal length covers ±59°, so all its points fall outside
-// it and it never matches its mask; one of 140° (±70°) takes them.
+// A fisheye sees a car 84° to the side (lying along the bearing, so it spans about 80–88°).
+// The virtual pinhole of the camera's own focal length covers ±59° and one of 140° ±70°, so all
+// its points fall outside them and it never matches its mask; the default three pinholes of
+// 100° (the side ones turned by ±60°, covering ±110°) take them, and the render term's rays,
+// made in the turned pinhole and turned back, fit the car where it is.
 TEST_F(FrontEndTest, FisheyeMasksAreMatchedInThePeriphery) {
   const std::shared_ptr<const camera::CameraModel> fisheye =
       camera::MakeCamera(camera::test::FisheyeOptions());
-  const double bearing = 66.0 * std::numbers::pi / 180.0;
+  const double bearing = 84.0 * std::numbers::pi / 180.0;
   std::mt19937 rng(5);
   const Car car = MakeCar(surface_, 10 * std::cos(bearing), 10 * std::sin(bearing), bearing, &rng);
   KeyframeObjectsInput in = Keyframe(0, car);
@@ -204,13 +206,24 @@ TEST_F(FrontEndTest, FisheyeMasksAreMatchedInThePeriphery) {
   ASSERT_GT(cv::countNonZero(mask.mask), 500);
   in.detections_2d = {mask};
   options_.require_mask = true;
-  for (const double fov : {0.0, 140.0}) {
-    options_.mask_fov_deg = fov;
+  struct Config {
+    double fov_deg, turn_deg;
+    size_t objects;
+  };
+  for (const Config c : {Config{0, 0, 0}, Config{140, 0, 0}, Config{100, 60, 1}}) {
+    options_.mask_fov_deg = c.fov_deg;
+    options_.mask_turn_deg = c.turn_deg;
     map::Map map;
     ObjectFrontEnd front_end(fisheye, T_cam_lidar_, objects_, options_, &map);
     front_end.ProcessKeyframe(in);
     front_end.Finish();
-    EXPECT_EQ(map.Objects().size(), fov > 0 ? 1u : 0u) << "field of view " << fov;
+    ASSERT_EQ(map.Objects().size(), c.objects) << "field of view " << c.fov_deg;
+    if (c.objects == 0) continue;
+    const map::MapObject& o = map.Objects()[0];
+    EXPECT_TRUE(o.reconstructed);
+    ASSERT_EQ(o.observations.size(), 1u);
+    EXPECT_TRUE(o.observations[0].has_mask);
+    EXPECT_LT((o.T_world_obj.translation() - T_cam_lidar_ * car.box.centre).norm(), 0.3);
   }
 }
 
