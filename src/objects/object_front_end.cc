@@ -47,7 +47,7 @@ ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera
       detector_(options.detector),
       pool_(options.pool) {
   options_.Check();
-  // Fisheye masks are rectified into a virtual pinhole before the points are projected there
+  // Fisheye masks are rectified into virtual pinholes before the points are projected there
   // (paper, "Object Candidate Generation"); a pinhole camera uses its raw masks directly.
   if (camera_->options().type == camera::CameraType::kKannalaBrandt8) {
     const camera::VirtualPinhole centre =
