@@ -51,6 +51,13 @@ VirtualPinhole VirtualPinhole::Turned(double yaw_rad) const {
   return turned;
 }
 
+std::vector<Vec3> VirtualPinhole::InVirtualFrame(const std::vector<Vec3>& points_source) const {
+  std::vector<Vec3> out;
+  out.reserve(points_source.size());
+  for (const Vec3& p : points_source) out.push_back(R_virtual_source_ * p);
+  return out;
+}
+
 std::optional<Vec2> VirtualPinhole::RectifyPoint(const Vec2& raw_uv) const {
   const auto bearing = source_->Unproject(raw_uv);
   if (!bearing) return std::nullopt;

@@ -48,6 +48,8 @@ class VirtualPinhole {
   const Pinhole& pinhole() const { return pinhole_; }
   /// Source camera frame → the virtual camera's frame (identity unless Turned()).
   const geometry::Mat3& R_virtual_source() const { return R_virtual_source_; }
+  /// Points of the source camera's frame in the virtual camera's frame.
+  std::vector<Vec3> InVirtualFrame(const std::vector<Vec3>& points_source) const;
   const CameraModel& source() const { return *source_; }
   int width() const { return pinhole_.width(); }
   int height() const { return pinhole_.height(); }

@@ -74,12 +74,9 @@ std::vector<shape::DepthRay> MaskRays(const std::vector<Vec3>& points_cam, const
                                       const camera::VirtualPinhole& mask_camera,
                                       const MaskRayOptions& options) {
   const geometry::Mat3& R = mask_camera.R_virtual_source();
-  std::vector<Vec3> points_virtual;
-  points_virtual.reserve(points_cam.size());
-  for (const Vec3& p : points_cam) points_virtual.push_back(R * p);
   std::vector<shape::DepthRay> rays;
-  for (shape::DepthRay ray :
-       MaskRays(points_virtual, mask, any_mask, mask_camera.pinhole(), options)) {
+  for (shape::DepthRay ray : MaskRays(mask_camera.InVirtualFrame(points_cam), mask, any_mask,
+                                      mask_camera.pinhole(), options)) {
     // The virtual camera's ray (z = 1 there) in the camera's frame, scaled back to z = 1; the
     // foreground point direction × depth stays the same point.
     const Vec3 d = R.transpose() * ray.direction;

@@ -79,26 +79,20 @@ static int NearestMaskCamera(const std::vector<camera::VirtualPinhole>& cameras,
   return best;
 }
 
-// A mask in each mask camera whose image holds its box's centre (empty Mat elsewhere).
+// The mask in each mask camera that `used` marks and whose image holds the mask's box centre
+// (empty Mat elsewhere).
 static std::vector<cv::Mat> RectifyIntoMaskCameras(
-    const detect::Detection2D& d, const std::vector<camera::VirtualPinhole>& cameras) {
+    const detect::Detection2D& d, const std::vector<camera::VirtualPinhole>& cameras,
+    const std::vector<bool>& used) {
   std::vector<cv::Mat> out(cameras.size());
   const geometry::Vec2 centre(d.box.x + 0.5 * d.box.width, d.box.y + 0.5 * d.box.height);
   for (size_t c = 0; c < cameras.size(); ++c) {
+    if (!used[c]) continue;
     const std::optional<geometry::Vec2> uv = cameras[c].RectifyPoint(centre);
     if (uv && cameras[c].pinhole().InImage(*uv)) {
       out[c] = camera::RectifyMaskByContour(d.mask, cameras[c]);
     }
   }
-  return out;
-}
-
-// Points of the camera frame in a mask camera's frame.
-static std::vector<Vec3> InMaskCamera(const std::vector<Vec3>& points_cam,
-                                      const camera::VirtualPinhole& camera) {
-  std::vector<Vec3> out;
-  out.reserve(points_cam.size());
-  for (const Vec3& p : points_cam) out.push_back(camera.R_virtual_source() * p);
   return out;
 }
 
@@ -189,16 +183,13 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   for (const detect::Detection2D& d : in.detections_2d) {
     if (registry_.Passes(d)) dets2d.push_back(d);
   }
-  // Fisheye: each mask rectified into the mask cameras that see it (rectified[j][c]), each
-  // box projected into the one nearest its bearing (view_of[k]).
+  // Fisheye: each box projected into the mask camera nearest its bearing (view_of[k]), each
+  // mask rectified into the cameras some box uses and that see it (rectified[j][c]).
   std::vector<std::vector<cv::Mat>> rectified(dets2d.size());
   std::vector<int> view_of(dets3d.size(), 0);
   std::vector<ProjectedDetection3D> projected;
   if (!dets2d.empty() && !dets3d.empty()) {
-    std::vector<MaskView> masks = ToMaskViews(dets2d);
-    for (size_t j = 0; j < dets2d.size() && !mask_cameras_.empty(); ++j) {
-      masks[j].views = rectified[j] = RectifyIntoMaskCameras(dets2d[j], mask_cameras_);
-    }
+    std::vector<bool> used(mask_cameras_.size(), false);
     for (size_t k = 0; k < dets3d.size(); ++k) {
       if (mask_cameras_.empty()) {
         projected.push_back({dets3d[k].cls, ProjectToPixels(box_points[k], *camera_)});
@@ -206,10 +197,15 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       }
       const int c = NearestMaskCamera(mask_cameras_, T_cam_lidar_ * dets3d[k].centre);
       view_of[k] = c;
+      used[c] = true;
       projected.push_back({dets3d[k].cls,
-                           ProjectToPixels(InMaskCamera(box_points[k], mask_cameras_[c]),
+                           ProjectToPixels(mask_cameras_[c].InVirtualFrame(box_points[k]),
                                            mask_cameras_[c].pinhole()),
                            c});
+    }
+    std::vector<MaskView> masks = ToMaskViews(dets2d);
+    for (size_t j = 0; j < dets2d.size() && !mask_cameras_.empty(); ++j) {
+      masks[j].views = rectified[j] = RectifyIntoMaskCameras(dets2d[j], mask_cameras_, used);
     }
     const MatchingResult m = MatchDetections(projected, masks, registry_);
     std::lock_guard lock(stats_mutex_);
