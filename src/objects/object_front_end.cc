@@ -459,14 +459,12 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     records_[t.object_id].observed = in.handed_over;
     records_[t.object_id].task_created = created;
   }
-  {
-    std::lock_guard lock(stats_mutex_);
-    stats_.refinement_tasks += static_cast<int>(std::ranges::count_if(
-        tasks, [](const ReconstructionTask& t) { return t.previous_T_obj_ref.has_value(); }));
-  }
+  const auto refinements = static_cast<int>(std::ranges::count_if(
+      tasks, [](const ReconstructionTask& t) { return t.previous_T_obj_ref.has_value(); }));
   for (ReconstructionTask& t : tasks) pool_.Submit(std::move(t));  // SR: they run here
   {
     std::lock_guard lock(stats_mutex_);
+    stats_.refinement_tasks += refinements;
     stats_.object_latency_ms.push_back(timer.ElapsedMs());  // IntegrateResults adds its own
   }
   IntegrateResults();
