@@ -72,6 +72,7 @@ void BaOptions::Check() const {
   Require(refine_iterations >= 0, "refine_iterations", "must be >= 0");
   Require(chi2_2d > 0 && std::isfinite(chi2_2d), "chi2_2d", "must be finite and > 0");
   Require(chi2_3d > 0 && std::isfinite(chi2_3d), "chi2_3d", "must be finite and > 0");
+  Require(chi2_depth > 0 && std::isfinite(chi2_depth), "chi2_depth", "must be finite and > 0");
   Require(num_threads >= 1, "num_threads", "must be >= 1");
   Require(object_information > 0 && std::isfinite(object_information), "object_information",
           "must be finite and > 0");
@@ -137,17 +138,24 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
   };
 
   // Costs are shared by both passes (two Ceres problems), so they, the losses and the manifold
-  // are owned here and the problems own nothing.
-  std::vector<std::unique_ptr<ceres::CostFunction>> costs(num_obs);
+  // are owned here and the problems own nothing. A measurement with depth is two 2-row blocks,
+  // pixel and depth (DepthCost: every block the same height keeps Ceres' fixed-size Schur
+  // kernels), each with its own Huber; outliers are still judged on the 3-dof χ² of both.
+  std::vector<std::unique_ptr<ceres::CostFunction>> pixel_costs(num_obs), depth_costs(num_obs);
   std::vector<uint8_t> use(num_obs, 0);
   for (size_t i = 0; i < num_obs; ++i) {
     // One that does not project at the start would make Ceres' first evaluation fail.
     if (!chi2_of(i)) continue;
     use[i] = 1;
-    costs[i] = MakeReprojectionCost(&camera, measurements[i]);
+    ReprojectionMeasurement pixel = measurements[i];
+    pixel.depth = 0;
+    pixel_costs[i] = MakeReprojectionCost(&camera, pixel);
+    if (measurements[i].has_depth()) {
+      depth_costs[i] = std::make_unique<DepthCost>(&camera, measurements[i]);
+    }
   }
-  ceres::HuberLoss huber_2d(std::sqrt(options.chi2_2d));
-  ceres::HuberLoss huber_3d(std::sqrt(options.chi2_3d));
+  ceres::HuberLoss huber_pixel(std::sqrt(options.chi2_2d));
+  ceres::HuberLoss huber_depth(std::sqrt(options.chi2_depth));
   Se3LeftManifold manifold;
 
   bool any_fixed_keyframe = false;
@@ -181,9 +189,11 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
       const BaObservation& o = ba.observations[i];
       double* pose = poses[o.keyframe].data();
       if (!p.HasParameterBlock(pose)) p.AddParameterBlock(pose, kPoseSize, &manifold);
-      ceres::LossFunction* loss = nullptr;
-      if (robust) loss = measurements[i].has_depth() ? &huber_3d : &huber_2d;
-      p.AddResidualBlock(costs[i].get(), loss, pose, points[o.point].data());
+      double* point = points[o.point].data();
+      p.AddResidualBlock(pixel_costs[i].get(), robust ? &huber_pixel : nullptr, pose, point);
+      if (depth_costs[i]) {
+        p.AddResidualBlock(depth_costs[i].get(), robust ? &huber_depth : nullptr, pose, point);
+      }
     }
     for (size_t i = 0; i < num_obj_obs; ++i) {
       if (use_object[i] == 0) continue;

@@ -64,6 +64,7 @@ struct BaOptions {
   int refine_iterations = 5;    ///< after outlier removal, a second pass (0: none)
   double chi2_2d = 5.991;       ///< outliers: χ² above this (2 dof) ...
   double chi2_3d = 7.815;       ///< ... or this (with depth, 3 dof)
+  double chi2_depth = 3.841;    ///< Huber of the depth residual alone (1 dof, 95 %)
   int num_threads = 1;          ///< Ceres threads
   bool gauge_fix_first = true;  ///< fix keyframes[0] when no keyframe is fixed
   /// Camera–object edges: information · I6. DSP-SLAM uses 1e3 (σ ≈ 3 cm / 2°); here the

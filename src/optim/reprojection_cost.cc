@@ -15,29 +15,49 @@ using geometry::SE3;
 using geometry::Vec2;
 using geometry::Vec3;
 
-bool EvaluateReprojection(const camera::CameraModel& camera, const ReprojectionMeasurement& m,
-                          const double* pose, const double* p_world_ptr, double* residuals,
-                          double* J_pose, double* J_point) {
-  // R(q) p = p + 2w (v × p) + 2 v × (v × p) for a unit q = (v, w). The pose block's q is unit
-  // (the manifold normalises it); the Jacobian below is that of this polynomial, whose
-  // derivative along the manifold's tangent directions is the true one.
+namespace {
+// p_cam = R(q) p + t and, when asked, its Jacobians with respect to the pose block's 7 stored
+// numbers (3 × 7) and to p (3 × 3). R(q) p = p + 2w (v × p) + 2 v × (v × p) for a unit
+// q = (v, w). The pose block's q is unit (the manifold normalises it); the Jacobian is that of
+// this polynomial, whose derivative along the manifold's tangent directions is the true one.
+struct CameraPoint {
+  Vec3 p_cam;
+  Eigen::Matrix<double, 3, kPoseSize> J_pose;
+  Mat3 J_point;
+};
+
+CameraPoint TransformToCamera(const double* pose, const double* p_world, bool jacobians) {
   const Eigen::Map<const Vec3> v(pose);
   const double w = pose[3];
   const Eigen::Map<const Vec3> t(pose + 4);
-  const Eigen::Map<const Vec3> p(p_world_ptr);
+  const Eigen::Map<const Vec3> p(p_world);
   const Vec3 vxp = v.cross(p);
-  const Vec3 p_cam = p + 2.0 * w * vxp + 2.0 * v.cross(vxp) + t;
+  CameraPoint out;
+  out.p_cam = p + 2.0 * w * vxp + 2.0 * v.cross(vxp) + t;
+  if (!jacobians) return out;
+  out.J_pose.leftCols<3>() = 2.0 * (v.dot(p) * Mat3::Identity() + v * p.transpose() -
+                                    2.0 * p * v.transpose() - w * geometry::Hat(p));
+  out.J_pose.col(3) = 2.0 * vxp;
+  out.J_pose.rightCols<3>() = Mat3::Identity();
+  out.J_point = Eigen::Map<const Quat>(pose).toRotationMatrix();
+  return out;
+}
+}  // namespace
 
+bool EvaluateReprojection(const camera::CameraModel& camera, const ReprojectionMeasurement& m,
+                          const double* pose, const double* p_world, double* residuals,
+                          double* J_pose, double* J_point) {
   const bool want_jacobian = J_pose != nullptr || J_point != nullptr;
+  const CameraPoint c = TransformToCamera(pose, p_world, want_jacobian);
   Mat23 J_proj;
-  const std::optional<Vec2> uv = camera.Project(p_cam, want_jacobian ? &J_proj : nullptr);
+  const std::optional<Vec2> uv = camera.Project(c.p_cam, want_jacobian ? &J_proj : nullptr);
   if (!uv) return false;
 
   const double inv_px = 1.0 / m.sigma_px;
   Eigen::Map<Vec2>{residuals} = (*uv - m.uv) * inv_px;
   const bool depth = m.has_depth();
   const double inv_z = depth ? 1.0 / m.sigma_depth : 0.0;
-  if (depth) residuals[2] = (p_cam.z() - m.depth) * inv_z;
+  if (depth) residuals[2] = (c.p_cam.z() - m.depth) * inv_z;
   if (!want_jacobian) return true;
 
   // d r / d p_cam, whitened: 2 or 3 rows.
@@ -45,22 +65,13 @@ bool EvaluateReprojection(const camera::CameraModel& camera, const ReprojectionM
   J_r.topRows<2>() = J_proj * inv_px;
   J_r.row(2) << 0.0, 0.0, inv_z;
   const int rows = depth ? 3 : 2;
-
   if (J_pose != nullptr) {
-    Eigen::Matrix<double, 3, 4> dp_dq;  // columns x, y, z, w
-    dp_dq.leftCols<3>() = 2.0 * (v.dot(p) * Mat3::Identity() + v * p.transpose() -
-                                 2.0 * p * v.transpose() - w * geometry::Hat(p));
-    dp_dq.col(3) = 2.0 * vxp;
-    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, kPoseSize, Eigen::RowMajor>> J(J_pose, rows,
-                                                                                    kPoseSize);
-    J.leftCols<4>() = J_r.topRows(rows) * dp_dq;
-    J.rightCols<3>() = J_r.topRows(rows);
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, kPoseSize, Eigen::RowMajor>>(
+        J_pose, rows, kPoseSize) = J_r.topRows(rows) * c.J_pose;
   }
   if (J_point != nullptr) {
-    // d p_cam / d p_world = R(q); for the polynomial above, differentiated in p.
-    const Mat3 R = Eigen::Map<const Quat>(pose).toRotationMatrix();
-    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> J(J_point, rows, 3);
-    J = J_r.topRows(rows) * R;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(J_point, rows, 3) =
+        J_r.topRows(rows) * c.J_point;
   }
   return true;
 }
@@ -122,6 +133,34 @@ bool ReprojectionCost<kResiduals>::Evaluate(double const* const* parameters, dou
   double* J_point = jacobians != nullptr ? jacobians[1] : nullptr;
   return EvaluateReprojection(*camera_, measurement_, parameters[0], parameters[1], residuals,
                               J_pose, J_point);
+}
+
+DepthCost::DepthCost(const camera::CameraModel* camera, const ReprojectionMeasurement& measurement)
+    : camera_(camera), measurement_(measurement) {
+  CheckMeasurement(measurement, 3);
+}
+
+bool DepthCost::Evaluate(double const* const* parameters, double* residuals,
+                         double** jacobians) const {
+  double* J_pose = jacobians != nullptr ? jacobians[0] : nullptr;
+  double* J_point = jacobians != nullptr ? jacobians[1] : nullptr;
+  const CameraPoint c = TransformToCamera(parameters[0], parameters[1], J_pose || J_point);
+  // Same domain as the full residual: a point the camera cannot see has no depth residual.
+  if (!camera_->Project(c.p_cam)) return false;
+  const double inv_z = 1.0 / measurement_.sigma_depth;
+  residuals[0] = (c.p_cam.z() - measurement_.depth) * inv_z;
+  residuals[1] = 0.0;
+  if (J_pose != nullptr) {
+    Eigen::Map<Eigen::Matrix<double, 2, kPoseSize, Eigen::RowMajor>> J(J_pose);
+    J.row(0) = inv_z * c.J_pose.row(2);
+    J.row(1).setZero();
+  }
+  if (J_point != nullptr) {
+    Eigen::Map<Eigen::Matrix<double, 2, 3, Eigen::RowMajor>> J(J_point);
+    J.row(0) = inv_z * c.J_point.row(2);
+    J.row(1).setZero();
+  }
+  return true;
 }
 
 template class PoseOnlyReprojectionCost<2>;

@@ -80,6 +80,26 @@ class ReprojectionCost final : public ceres::SizedCostFunction<kResiduals, kPose
   ReprojectionMeasurement measurement_;
 };
 
+/// The depth residual r_z of a measurement with depth, alone, as a 2-row block whose second row
+/// is zero. Bundle adjustment splits a depth measurement into ReprojectionCost<2> (its pixel)
+/// and this, so that every residual block has 2 rows: Ceres' Schur eliminator has fixed-size
+/// kernels (2 rows, point 3, pose 6) only when all blocks have the same height; mixed 2- and
+/// 3-row blocks fall back to dynamic sizes. On the stress preset (sync) the linear solver's time
+/// per local BA went from 13.9 to 7.1 ms and the whole local BA from 46 to 40 ms (bench/README.md
+/// "bench_optim").
+class DepthCost final : public ceres::SizedCostFunction<2, kPoseSize, 3> {
+ public:
+  /// Throws std::invalid_argument when the measurement has no depth.
+  DepthCost(const camera::CameraModel* camera, const ReprojectionMeasurement& measurement);
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override;
+
+ private:
+  const camera::CameraModel* camera_;
+  ReprojectionMeasurement measurement_;
+};
+
 extern template class PoseOnlyReprojectionCost<2>;
 extern template class PoseOnlyReprojectionCost<3>;
 extern template class ReprojectionCost<2>;

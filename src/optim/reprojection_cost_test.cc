@@ -74,6 +74,19 @@ TEST_P(ReprojectionJacobianTest, MatchesCentralDifferencesThroughThePlus) {
       ASSERT_TRUE(cost->Evaluate(params, r.data(), jacobians));
       double* jacobians_pose_only[1] = {J_pose_only.data()};
       ASSERT_TRUE(pose_only->Evaluate(params, r_pose_only.data(), jacobians_pose_only));
+      if (GetParam().depth) {
+        // Bundle adjustment's depth block is the third row of this cost, padded with a zero row.
+        const DepthCost depth(camera.get(), m);
+        double r_depth[2];
+        RowMat J_depth_pose(2, kPoseSize), J_depth_point(2, 3);
+        double* jacobians_depth[2] = {J_depth_pose.data(), J_depth_point.data()};
+        ASSERT_TRUE(depth.Evaluate(params, r_depth, jacobians_depth));
+        EXPECT_NEAR(r_depth[0], r[2], 1e-12);
+        EXPECT_EQ(r_depth[1], 0.0);
+        EXPECT_LT((J_depth_pose.row(0) - J_pose.row(2)).norm(), 1e-12 * J_pose.row(2).norm());
+        EXPECT_LT((J_depth_point.row(0) - J_point.row(2)).norm(), 1e-12 * J_point.row(2).norm());
+        EXPECT_EQ(J_depth_pose.row(1).norm() + J_depth_point.row(1).norm(), 0.0);
+      }
     }
     EXPECT_LT((r - r_pose_only).norm(), 1e-12);
     EXPECT_LT((J_pose - J_pose_only).norm(), 1e-12 * J_pose.norm());
@@ -192,6 +205,9 @@ TEST(ReprojectionCost, RejectsInconsistentMeasurements) {
   m.depth = 2;
   m.sigma_depth = -1;
   EXPECT_THROW(MakeReprojectionCost(camera.get(), m), std::invalid_argument);
+  m.sigma_depth = 0.1;
+  m.depth = 0;
+  EXPECT_THROW(DepthCost(camera.get(), m), std::invalid_argument);  // no depth to fit
 }
 
 TEST(ReprojectionCost, Chi2IsTheSquaredWhitenedError) {
