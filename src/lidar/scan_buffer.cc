@@ -14,6 +14,9 @@ void ScanBufferOptions::Check() const {
   if (!(max_time_gap_s >= 0) || !std::isfinite(max_time_gap_s)) {
     fail("max_time_gap_s must be finite and >= 0");
   }
+  if (!(keyframe_max_time_gap_s >= 0) || !std::isfinite(keyframe_max_time_gap_s)) {
+    fail("keyframe_max_time_gap_s must be finite and >= 0");
+  }
   if (max_scans < 1) fail("max_scans must be >= 1");
 }
 
@@ -54,6 +57,15 @@ void ScanBuffer::Add(LidarScan scan) {
 }
 
 std::vector<const LidarScan*> ScanBuffer::Select(int64_t t_image_ns) const {
+  return Select(t_image_ns, options_.max_time_gap_s);
+}
+
+std::vector<const LidarScan*> ScanBuffer::SelectForKeyframe(int64_t t_image_ns) const {
+  return Select(t_image_ns, options_.keyframe_max_time_gap_s);
+}
+
+// `timed_gap_s`: the gap for sweeps with per-point times; untimed scans keep max_time_gap_s.
+std::vector<const LidarScan*> ScanBuffer::Select(int64_t t_image_ns, double timed_gap_s) const {
   // Gap between the image time and the scan's sweep: 0 when the sweep covers the image,
   // otherwise the distance to its nearer end (camera clock).
   struct Candidate {
@@ -61,7 +73,8 @@ std::vector<const LidarScan*> ScanBuffer::Select(int64_t t_image_ns) const {
     int64_t centre_dist_ns;  // tie-break: a sweep centred nearer the image moves its points less
     const LidarScan* scan;
   };
-  const int64_t max_gap_ns = std::llround(options_.max_time_gap_s * 1e9);
+  const int64_t timed_gap_ns = std::llround(timed_gap_s * 1e9);
+  const int64_t untimed_gap_ns = std::llround(options_.max_time_gap_s * 1e9);
   std::vector<Candidate> candidates;
   for (size_t k = 0; k < scans_.size(); ++k) {
     if (scans_[k].points.empty()) continue;  // nothing to give
@@ -69,7 +82,8 @@ std::vector<const LidarScan*> ScanBuffer::Select(int64_t t_image_ns) const {
     const int64_t gap = t_image_ns < begin ? begin - t_image_ns
                         : t_image_ns > end ? t_image_ns - end
                                            : 0;
-    if (gap > max_gap_ns) continue;
+    const bool timed = spans_[k].end_ns > spans_[k].begin_ns;
+    if (gap > (timed ? timed_gap_ns : untimed_gap_ns)) continue;
     const int64_t centre = begin + (end - begin) / 2;
     candidates.push_back(
         {gap, centre > t_image_ns ? centre - t_image_ns : t_image_ns - centre, &scans_[k]});

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <limits>
 #include <stdexcept>
 #include <vector>
 
@@ -33,6 +34,9 @@ TEST(ScanBufferOptions, Check) {
   EXPECT_THROW(o.Check(), std::invalid_argument);
   o = {};
   o.max_time_gap_s = -0.1;
+  EXPECT_THROW(o.Check(), std::invalid_argument);
+  o = {};
+  o.keyframe_max_time_gap_s = std::numeric_limits<double>::infinity();
   EXPECT_THROW(o.Check(), std::invalid_argument);
   o = {};
   o.max_scans = 0;
@@ -88,6 +92,33 @@ TEST(ScanBuffer, AsynchronousTenHertzScansAndTwentyFiveHertzImages) {
   EXPECT_LE(buffer.size(), options.capacity);
 }
 
+// A causal stream, as the runner plays one: a sweep is there once it has begun (the one that
+// covers the image), the next one not yet. A frame late in its sweep is then more than
+// max_time_gap_s from the previous sweep and gets one; the keyframe gap always reaches it.
+TEST(ScanBuffer, KeyframeGapGivesTwoSweepsAtEveryPhase) {
+  ScanBufferOptions options;
+  ScanBuffer buffer(options, 0.0);
+  int next_scan = 0, frames_with_one = 0;
+  for (int f = 0; f < 50; ++f) {
+    const int64_t t_image = 300 * kMs + f * 40 * kMs;  // 25 Hz against 10 Hz sweeps
+    for (; next_scan * 100 * kMs <= t_image; ++next_scan) {
+      buffer.Add(Sweep(next_scan, next_scan * 100 * kMs));
+    }
+    const int covering = static_cast<int>(t_image / (100 * kMs));
+    const auto tight = buffer.Select(t_image);
+    ASSERT_FALSE(tight.empty());
+    EXPECT_EQ(tight[0]->index, covering);
+    frames_with_one += tight.size() == 1;
+    const auto wide = buffer.SelectForKeyframe(t_image);
+    ASSERT_EQ(wide.size(), 2u) << "frame " << f;
+    EXPECT_EQ(wide[0]->index, covering);
+    EXPECT_EQ(wide[1]->index, covering - 1);
+  }
+  // The frames fall 0, 40, 80, 20 and 60 ms into their sweep. The previous sweep (98 ms long)
+  // ended 82 and 62 ms before the last two, beyond the tight 60 ms: 2 frames in 5.
+  EXPECT_EQ(frames_with_one, 20);
+}
+
 TEST(ScanBuffer, UntimedScansAreInstantsAndOldOnesAreDropped) {
   // KITTI raw: time_offset 0 everywhere; scans at the image times (± 2 ms), 10 Hz.
   ScanBufferOptions options;
@@ -98,6 +129,7 @@ TEST(ScanBuffer, UntimedScansAreInstantsAndOldOnesAreDropped) {
   auto s = buffer.Select(500 * kMs);
   ASSERT_EQ(s.size(), 1u);  // the neighbours are 98 and 102 ms away
   EXPECT_EQ(s[0]->index, 5);
+  EXPECT_EQ(buffer.SelectForKeyframe(500 * kMs), s);  // no sweep phase: the same gap
   s = buffer.Select(350 * kMs);  // halfway: 48 and 52 ms, both within 60 ms, nearer first
   ASSERT_EQ(s.size(), 2u);
   EXPECT_EQ(s[0]->index, 3);

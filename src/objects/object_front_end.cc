@@ -277,6 +277,12 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
               displaced, options_.occupied_min_points) >= options_.occupied_min_points;
     }
     MapObjectState state{o.id, o.cls, o.T_world_obj.translation(), true};
+    if (auto rec = records_.find(o.id); o.moving && rec != records_.end()) {
+      // A moving object is looked for where it has gone since it was last seen (constant
+      // velocity): a car passing at 2.7 m a keyframe and missed by the detector twice was 8 m
+      // from its last box, beyond r_c, and became a second object (fisheye seed 3).
+      state.position += rec->second.velocity * (in.frame_index - rec->second.last_frame);
+    }
     // The footprint gate is part of the class-aware association; the fixed-radius baseline of
     // the ablation keeps its one radius for every object.
     if (occupied && registry_.options().association == AssociationMode::kClassRadius) {
@@ -376,7 +382,9 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
         in.keyframe, k, dets3d[k].cls, dets3d[k].source_id, a.object_id, a.distance, a.pass);
     const map::ObjectObservation obs = observation_of(k);
     std::optional<map::MapObject> object;
+    Vec3 previous_position = Vec3::Zero();
     map_->EditObject(a.object_id, [&](map::MapObject& o) {
+      previous_position = o.T_world_obj.translation();
       o.observations.push_back(obs);
       // A static object is re-detected within a few decimetres; one that moved farther
       // (MovingThreshold) is moving and must not anchor anything (DESIGN §2).
@@ -397,6 +405,11 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       object = o;
     });
     ObjectRecord& rec = records_[a.object_id];
+    if (object && object->moving) {
+      rec.velocity = (candidates[k].position - previous_position) /
+                     std::max(1, in.frame_index - rec.last_frame);
+    }
+    rec.last_frame = in.frame_index;
     if (!object || object->moving || ++rec.observations_since_task < options_.refine_every) {
       continue;
     }
@@ -436,6 +449,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     spdlog::debug("objects: keyframe {} candidate {} ({}, source {}) -> new object {}", in.keyframe,
                   k, dets3d[k].cls, dets3d[k].source_id, id);
     records_[id].created_at = stats_.keyframes;
+    records_[id].last_frame = in.frame_index;
     records_[id].source_id = dets3d[k].source_id;
     tasks.push_back(make_task(id, k));
   }

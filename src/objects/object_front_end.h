@@ -146,6 +146,10 @@ class ObjectFrontEnd {
     bool multi_view_fitted = false;  // a pose + shape fit over max_views views is in the map
     int created_at = 0;              // keyframe count of the front end when created
     int source_id = 0;               // source id of the detection that created it (ablation counts)
+    int last_frame = 0;              // frame index of its latest observation
+    // Moving objects: world-frame displacement per frame between their last two observations,
+    // so that association looks for them where they have gone meanwhile.
+    geometry::Vec3 velocity = geometry::Vec3::Zero();
     map::KeyframeId ref_keyframe = map::kNoId;           // reference keyframe of the latest task
     std::chrono::steady_clock::time_point observed;      // keyframe hand-over, latest version
     std::chrono::steady_clock::time_point task_created;  // of the latest version

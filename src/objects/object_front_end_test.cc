@@ -108,6 +108,25 @@ class FrontEndTest : public ::testing::Test {
   FrontEndOptions options_;
 };
 
+// A car passing at 2.7 m a keyframe, missed by the 3D detector in two keyframes (its points are
+// still there): when it is detected again it is 8.1 m from its last box, beyond the car's r_c
+// (4.8 m), and only the constant-velocity prediction finds it; otherwise it becomes a second
+// object.
+TEST_F(FrontEndTest, MovingCarMissedTwiceIsFoundWhereItHasGone) {
+  map::Map map;
+  ObjectFrontEnd front_end(camera_, T_cam_lidar_, objects_, options_, &map);
+  std::mt19937 rng(11);
+  for (int i = 0; i < 7; ++i) {
+    KeyframeObjectsInput in = Keyframe(i, MakeCar(surface_, 12.0 + 2.7 * i, 4.0, 0.0, &rng));
+    if (i == 3 || i == 4) in.detections_3d = std::vector<detect::Detection3D>{};
+    front_end.ProcessKeyframe(in);
+  }
+  front_end.Finish();
+  ASSERT_EQ(map.Objects().size(), 1u);
+  EXPECT_TRUE(map.Objects()[0].moving);
+  EXPECT_EQ(map.Objects()[0].observations.size(), 5u);
+}
+
 // A car driving along the LiDAR's x axis: once it has moved farther than a static object is
 // re-detected it is flagged moving, and it faces the way it moves even when its box says the
 // opposite (the classical detector's L-shape box does not know front from back).

@@ -81,6 +81,21 @@ Tracker::Tracker(std::shared_ptr<const camera::CameraModel> camera,
   }
 }
 
+std::vector<Vec3> Tracker::KeyframePoints(int64_t t_image_ns,
+                                          std::vector<Vec3> depth_points) const {
+  if (!scans_) return depth_points;
+  // The object layer's points: the sweeps within ScanBufferOptions::keyframe_max_time_gap_s
+  // (two at every sweep phase), where the keypoint depth used the tighter max_time_gap_s.
+  const std::vector<const lidar::LidarScan*> wide = scans_->SelectForKeyframe(t_image_ns);
+  if (wide == scans_->Select(t_image_ns)) return depth_points;
+  std::vector<Vec3> points;
+  for (const lidar::LidarScan* scan : wide) {
+    lidar::DeskewToImage(*scan, scans_->offset_ns(), lidar_->T_cam_lidar, motion_, t_image_ns,
+                         lidar_->min_range, lidar_->max_range, &points);
+  }
+  return points;
+}
+
 void Tracker::AddScan(lidar::LidarScan scan) {
   if (scans_) scans_->Add(std::move(scan));
 }
@@ -224,7 +239,8 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
       if (ids[i] != kNoId) last_.points[i] = ids[i];
     }
   }
-  if (r.new_keyframe != kNoId) r.keyframe_points = std::move(f.points_cam);
+  if (r.new_keyframe != kNoId)
+    r.keyframe_points = KeyframePoints(input.t_ns, std::move(f.points_cam));
   r.motion = motion_;
   r.times.total_ms = total.ElapsedMs();
   return r;
@@ -243,7 +259,7 @@ bool Tracker::StartSegment(const FrameInput& input, FrameData* f, const SE3& T_w
   std::fill(f->points.begin(), f->points.end(), kNoId);
   f->T_world_cam = T_world_cam;
   r->new_keyframe = InsertKeyframe(input, *f);
-  r->keyframe_points = f->points_cam;
+  r->keyframe_points = KeyframePoints(input.t_ns, f->points_cam);
   reference_ = r->new_keyframe;
   reference_tracked_ = usable;
   frames_since_keyframe_ = 0;

@@ -98,6 +98,11 @@ class Tracker {
   bool NeedKeyframe(const FrameData& f, bool mapper_idle) const;
   map::KeyframeId InsertKeyframe(const FrameInput& input, const FrameData& f);
   void Remember(const FrameData& f);
+  /// A new keyframe's LiDAR points in the camera frame at its image time (TrackResult::
+  /// keyframe_points): `depth_points`, those of the keypoint depth, unless the keyframe gap
+  /// selects other scans.
+  std::vector<geometry::Vec3> KeyframePoints(int64_t t_image_ns,
+                                             std::vector<geometry::Vec3> depth_points) const;
 
   std::shared_ptr<const camera::CameraModel> camera_;
   std::optional<lidar::LidarOptions> lidar_;
