@@ -298,6 +298,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   {
     std::lock_guard lock(stats_mutex_);
     stats_.detection_ms.push_back(timer.ElapsedMs());
+    stats_.keyframe_points.push_back(static_cast<double>(in.points_cam.size()));
     ++stats_.keyframes;
     stats_.candidates += static_cast<int>(candidates.size());
     stats_.associated += static_cast<int>(assoc.associations.size());

@@ -107,6 +107,8 @@ struct FrontEndStats {
   /// reconstructions of the same keyframe in SR).
   std::vector<double> task_latency_ms;
   std::vector<double> object_compute_ms;
+  /// LiDAR points the keyframe brought (KeyframeObjectsInput::points_cam), per keyframe.
+  std::vector<double> keyframe_points;
   int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
   int refinement_tasks = 0;  ///< tasks that refine the pose with the code fixed (the rest fit both)
   // Ablation counts, from the source ids detections carry (the simulator's object ids; 0 when

@@ -332,6 +332,7 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                     {"false_associations", o.false_associations},
                     {"reconstructions", o.reconstructions},
                     {"refinement_tasks", o.refinement_tasks},
+                    {"keyframe_lidar_points", SummaryJson(o.keyframe_points)},
                     {"detection_ms", SummaryJson(o.detection_ms)},
                     {"object_latency_ms", SummaryJson(o.object_latency_ms)},
                     {"result_latency_ms", SummaryJson(o.result_latency_ms)},

@@ -5,6 +5,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -29,12 +30,13 @@ namespace {
 
 // Simulated sequences shared by the tests of this file (generation takes seconds): the tiny
 // preset, and the first seconds of the demo (pinhole) and fisheye presets.
-std::filesystem::path SimSequence(const std::string& preset, double duration_s = -1) {
+std::filesystem::path SimSequence(const std::string& preset, double duration_s = -1, int seed = 0) {
   static testing::TempDir dir;
   static std::map<std::string, std::filesystem::path> made;
-  const std::string key = preset + "_" + std::to_string(duration_s);
+  if (seed == 0) seed = preset == "tiny" ? 7 : 1;
+  const std::string key = preset + "_" + std::to_string(duration_s) + "_" + std::to_string(seed);
   if (auto it = made.find(key); it != made.end()) return it->second;
-  sim::SimOptions o = sim::MakePreset(preset, preset == "tiny" ? 7 : 1);
+  sim::SimOptions o = sim::MakePreset(preset, seed);
   if (duration_s > 0) o.duration_s = duration_s;
   o.threads = 2;
   const std::filesystem::path out = dir.path() / key;
@@ -325,6 +327,30 @@ TEST(RunSequence, ObjectsOnDemoStartWithSimulatedDetections) {
     }
     EXPECT_LE(worst, 1e-5 * o.scale) << o.id << " (" << o.cls << ")";
   }
+}
+
+// The first 4 s of the fisheye preset put keyframes 60–100 ms into their LiDAR sweep, where
+// the keypoint depth merges one sweep (the previous one ended more than 60 ms before, the next
+// has not been delivered). The object layer's points take the previous sweep too, so only the
+// keyframes of frames 1 and 2, before the second sweep has begun, bring one sweep (56 k points
+// against 110 k). With the keypoint depth's scans, 8 of the 18 keyframes do.
+TEST(RunSequence, EveryKeyframeBringsTwoSweepsToTheObjects) {
+  const std::filesystem::path root = SimSequence("fisheye", 4.0);
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+  runner::RunOptions options;
+  options.system.mode = system::RunMode::kSync;
+  options.system.objects = objects::ObjectsOptions{};
+  options.system.objects->enabled = true;
+  options.system.objects->decoder_dir = testing::SourceDir().string();
+  options.detections_dir = root / "detections" / "2d";
+  options.detections_3d_dir = root / "detections" / "3d";
+  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
+  const std::vector<double>& points = out.object_stats.keyframe_points;
+  ASSERT_GE(points.size(), 10u);
+  const double most = *std::max_element(points.begin(), points.end());
+  int halved = 0;
+  for (double n : points) halved += n < 0.75 * most ? 1 : 0;
+  EXPECT_EQ(halved, 2) << points.size() << " keyframes, at most " << most << " points";
 }
 
 TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
