@@ -245,15 +245,23 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
   }
   if (usable && options.refine_iterations > 0) {
     // Second pass without the outliers and without the robust loss (as ORB-SLAM2's local BA).
+    bool removed = false;
     for (size_t i = 0; i < num_obs; ++i) {
       if (use[i] == 0) continue;
       const std::optional<double> chi2 = chi2_of(i);
       use[i] = chi2 && *chi2 <= threshold_of(i) ? 1 : 0;
+      removed = removed || use[i] == 0;
     }
     for (size_t i = 0; i < num_obj_obs; ++i) {
       use_object[i] = object_chi2_of(i) <= options.object_chi2 ? 1 : 0;
+      removed = removed || use_object[i] == 0;
     }
-    if (solve(/*robust=*/false, options.refine_iterations, &second)) {
+    // With nothing removed the second problem is the first with plain squares, which differ
+    // only where a block sits in the linear part of its Huber. Most keyframes remove nothing
+    // (fisheye preset: median 0, at most 0.03 %); skipping them halves local BA, and the ATE
+    // over eight sequences moved by noise (bench/README.md "bench_optim").
+    if (removed && solve(/*robust=*/false, options.refine_iterations, &second)) {
+      result.refined = true;
       usable = second.IsSolutionUsable();
       converged = second.termination_type == ceres::CONVERGENCE;
     }

@@ -61,7 +61,7 @@ struct BaProblem {
 
 struct BaOptions {
   int iterations = 10;          ///< LM iterations of the first (robust) pass
-  int refine_iterations = 5;    ///< after outlier removal, a second pass (0: none)
+  int refine_iterations = 5;    ///< a second pass when outliers were removed (0: never)
   double chi2_2d = 5.991;       ///< outliers: χ² above this (2 dof) ...
   double chi2_3d = 7.815;       ///< ... or this (with depth, 3 dof)
   double chi2_depth = 3.841;    ///< Huber of the depth residual alone (1 dof, 95 %)
@@ -82,6 +82,7 @@ struct BaOptions {
 struct BaResult {
   double initial_cost = 0, final_cost = 0;  ///< Ceres costs of the first pass
   int num_outliers = 0;
+  bool refined = false;    ///< the second pass ran (the first removed some outlier)
   bool converged = false;  ///< the last pass met a Ceres tolerance (not the iteration cap) and
                            ///< its solution is usable; when unusable nothing is written back
 };

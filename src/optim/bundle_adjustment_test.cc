@@ -132,6 +132,7 @@ TEST_P(BundleAdjustmentTest, ReachesTheNoiseFloorFromAPerturbedStart) {
   const Errors before = MeanErrors(w, perturbed);
   const BaResult r = SolveBundleAdjustment(*camera, &perturbed);
   const Errors after = MeanErrors(w, perturbed);
+  EXPECT_TRUE(r.refined);  // 5 % gross outliers were removed: the second pass ran
 
   camera::test::RecordFigure("floor_position_m", floor.position);
   camera::test::RecordFigure("floor_rotation_deg", floor.rotation / kDeg);
@@ -216,9 +217,16 @@ TEST(BundleAdjustment, GaugeAndFixedBlocksAreHeldAndBadIndicesThrow) {
     kf.T_cam_world = test::Perturb(kf.T_cam_world, 0.1, kDeg, &rng);
   for (BaPoint& pt : p.points) pt.p_world += 0.1 * rng.UnitVector();
   p.points[7].fixed = true;
+  // σ three times the noise: no observation ends beyond its χ² threshold.
+  for (BaObservation& o : p.observations) {
+    o.sigma_px = 3.0;
+    o.sigma_depth = 0.09;
+  }
   const BaProblem start = p;
   // No keyframe fixed: keyframes[0] holds the gauge.
   const BaResult r = SolveBundleAdjustment(*camera, &p);
+  EXPECT_FALSE(r.refined);  // nothing removed: one pass
+  EXPECT_EQ(r.num_outliers, 0);
   EXPECT_EQ(p.keyframes[0].T_cam_world.Matrix(), start.keyframes[0].T_cam_world.Matrix());
   EXPECT_EQ(p.points[7].p_world, start.points[7].p_world);
   EXPECT_NE(p.keyframes[1].T_cam_world.Matrix(), start.keyframes[1].T_cam_world.Matrix());
