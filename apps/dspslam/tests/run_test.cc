@@ -271,20 +271,26 @@ TEST(RunSequence, ObjectsOnTinyPreset) {
   for (const map::MapObject& o : out.objects) EXPECT_TRUE(o.reconstructed) << o.id;
 }
 
-// The same on the first 4 s of the demo preset with the simulator's 2D and 3D detections
-// (realistic noise: misses, false positives, mask erosion/dilation, box noise, class confusion)
-// instead of the classical detector: the setting for its object bars.
-TEST(RunSequence, ObjectsOnDemoStartWithSimulatedDetections) {
-  const std::filesystem::path root = SimSequence("demo", 4.0);
-  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+// Sync run options with objects from a simulated sequence's own 2D and 3D detections.
+runner::RunOptions SyncObjectsWithSimulatedDetections(const std::filesystem::path& root) {
   runner::RunOptions options;
   options.system.mode = system::RunMode::kSync;
   options.system.objects = objects::ObjectsOptions{};
   options.system.objects->enabled = true;
   options.system.objects->decoder_dir = testing::SourceDir().string();
-  options.system.front_end.require_mask = true;
   options.detections_dir = root / "detections" / "2d";
   options.detections_3d_dir = root / "detections" / "3d";
+  return options;
+}
+
+// The same on the first 4 s of the demo preset with the simulator's 2D and 3D detections
+// (realistic noise: misses, false positives, mask erosion/dilation, box noise, class confusion)
+// instead of the classical detector: the setting for its object bars.
+TEST(RunSequence, ObjectsOnDemoStartWithSimulatedDetections) {
+  const std::filesystem::path root = SimSequence("demo", 4.0);
+  runner::RunOptions options = SyncObjectsWithSimulatedDetections(root);
+  options.system.front_end.require_mask = true;
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
   const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
   testing::TempDir dir;
   runner::WriteRunOutputs(out, dir.path() / "out");
@@ -337,14 +343,8 @@ TEST(RunSequence, ObjectsOnDemoStartWithSimulatedDetections) {
 TEST(RunSequence, EveryKeyframeBringsTwoSweepsToTheObjects) {
   const std::filesystem::path root = SimSequence("fisheye", 4.0);
   std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
-  runner::RunOptions options;
-  options.system.mode = system::RunMode::kSync;
-  options.system.objects = objects::ObjectsOptions{};
-  options.system.objects->enabled = true;
-  options.system.objects->decoder_dir = testing::SourceDir().string();
-  options.detections_dir = root / "detections" / "2d";
-  options.detections_3d_dir = root / "detections" / "3d";
-  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
+  const runner::RunOutput out =
+      runner::RunSequence(*seq, seq->info().settings, SyncObjectsWithSimulatedDetections(root));
   const std::vector<double>& points = out.object_stats.keyframe_points;
   ASSERT_GE(points.size(), 10u);
   const double most = *std::max_element(points.begin(), points.end());
