@@ -151,7 +151,7 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
     pixel.depth = 0;
     pixel_costs[i] = MakeReprojectionCost(&camera, pixel);
     if (measurements[i].has_depth()) {
-      depth_costs[i] = std::make_unique<DepthCost>(&camera, measurements[i]);
+      depth_costs[i] = std::make_unique<DepthCost>(measurements[i]);
     }
   }
   ceres::HuberLoss huber_pixel(std::sqrt(options.chi2_2d));

@@ -135,8 +135,7 @@ bool ReprojectionCost<kResiduals>::Evaluate(double const* const* parameters, dou
                               J_pose, J_point);
 }
 
-DepthCost::DepthCost(const camera::CameraModel* camera, const ReprojectionMeasurement& measurement)
-    : camera_(camera), measurement_(measurement) {
+DepthCost::DepthCost(const ReprojectionMeasurement& measurement) : measurement_(measurement) {
   CheckMeasurement(measurement, 3);
 }
 
@@ -145,8 +144,6 @@ bool DepthCost::Evaluate(double const* const* parameters, double* residuals,
   double* J_pose = jacobians != nullptr ? jacobians[0] : nullptr;
   double* J_point = jacobians != nullptr ? jacobians[1] : nullptr;
   const CameraPoint c = TransformToCamera(parameters[0], parameters[1], J_pose || J_point);
-  // Same domain as the full residual: a point the camera cannot see has no depth residual.
-  if (!camera_->Project(c.p_cam)) return false;
   const double inv_z = 1.0 / measurement_.sigma_depth;
   residuals[0] = (c.p_cam.z() - measurement_.depth) * inv_z;
   residuals[1] = 0.0;

@@ -86,17 +86,17 @@ class ReprojectionCost final : public ceres::SizedCostFunction<kResiduals, kPose
 /// kernels (2 rows, point 3, pose 6) only when all blocks have the same height; mixed 2- and
 /// 3-row blocks fall back to dynamic sizes. On the stress preset (sync) the linear solver's time
 /// per local BA went from 13.9 to 7.1 ms and the whole local BA from 46 to 40 ms (bench/README.md
-/// "bench_optim").
+/// "bench_optim"). It does not check that the camera sees the point: its pixel block does, and
+/// one block that fails fails Ceres' whole evaluation.
 class DepthCost final : public ceres::SizedCostFunction<2, kPoseSize, 3> {
  public:
   /// Throws std::invalid_argument when the measurement has no depth.
-  DepthCost(const camera::CameraModel* camera, const ReprojectionMeasurement& measurement);
+  explicit DepthCost(const ReprojectionMeasurement& measurement);
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override;
 
  private:
-  const camera::CameraModel* camera_;
   ReprojectionMeasurement measurement_;
 };
 

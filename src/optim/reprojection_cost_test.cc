@@ -76,7 +76,7 @@ TEST_P(ReprojectionJacobianTest, MatchesCentralDifferencesThroughThePlus) {
       ASSERT_TRUE(pose_only->Evaluate(params, r_pose_only.data(), jacobians_pose_only));
       if (GetParam().depth) {
         // Bundle adjustment's depth block is the third row of this cost, padded with a zero row.
-        const DepthCost depth(camera.get(), m);
+        const DepthCost depth(m);
         double r_depth[2];
         RowMat J_depth_pose(2, kPoseSize), J_depth_point(2, 3);
         double* jacobians_depth[2] = {J_depth_pose.data(), J_depth_point.data()};
@@ -207,7 +207,7 @@ TEST(ReprojectionCost, RejectsInconsistentMeasurements) {
   EXPECT_THROW(MakeReprojectionCost(camera.get(), m), std::invalid_argument);
   m.sigma_depth = 0.1;
   m.depth = 0;
-  EXPECT_THROW(DepthCost(camera.get(), m), std::invalid_argument);  // no depth to fit
+  EXPECT_THROW(DepthCost{m}, std::invalid_argument);  // no depth to fit
 }
 
 TEST(ReprojectionCost, Chi2IsTheSquaredWhitenedError) {
