@@ -258,8 +258,8 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
     }
     // With nothing removed the second problem is the first with plain squares, which differ
     // only where a block sits in the linear part of its Huber. Most keyframes remove nothing
-    // (fisheye preset: median 0, at most 0.03 %); skipping them halves local BA, and the ATE
-    // over eight sequences moved by noise (bench/README.md "bench_optim").
+    // (fisheye preset: median 0, at most 0.03 %); skipping them cuts local BA by 25–50 %, and the
+    // ATE over eight sequences moved by noise (bench/README.md "bench_optim").
     if (removed && solve(/*robust=*/false, options.refine_iterations, &second)) {
       result.refined = true;
       usable = second.IsSolutionUsable();
