@@ -17,13 +17,15 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/allocator.h"
 #include "core/timing.h"
 #include "runner/run_sequence.h"
 
 using namespace dspslam;
 
 int main(int argc, char** argv) {
-  spdlog::set_level(spdlog::level::warn);  // the table only (runs log their preloading)
+  dspslam::core::KeepFreedMemoryForReuse();  // as the dspslam binary does
+  spdlog::set_level(spdlog::level::warn);    // the table only (runs log their preloading)
   std::map<std::string, std::string> a;
   for (int i = 1; i + 1 < argc; i += 2) a[argv[i]] = argv[i + 1];
   if (!a.count("--sequence")) {

@@ -6,10 +6,12 @@
 #include <iostream>
 
 #include "commands.h"
+#include "core/allocator.h"
 #include "core/error.h"
 #include "core/logging.h"
 
 int main(int argc, char** argv) {
+  dspslam::core::KeepFreedMemoryForReuse();
   CLI::App app{
       "DSP-SLAM++: object-aware SLAM for a monocular pinhole or fisheye camera with LiDAR.\n"
       "Metric trajectory, sparse map and a map of objects with meshes from learned SDF priors."};

@@ -72,7 +72,7 @@ void LocalMapper::SetObjectFrontEnd(objects::ObjectFrontEnd* front_end) {
 
 void LocalMapper::Run() {
   while (std::optional<KeyframeJob> job = queue_.Pop()) {
-    ProcessKeyframe(*job);
+    ProcessKeyframe(std::move(*job));
     --busy_;
   }
 }
@@ -82,7 +82,7 @@ std::vector<MappingTimes> LocalMapper::times() const {
   return times_;
 }
 
-void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
+void LocalMapper::ProcessKeyframe(KeyframeJob job) {
   const KeyframeId kf = job.keyframe;
   if (kf == kNoId) {  // a wake-up from the reconstruction pool
     if (objects_ != nullptr) objects_->IntegrateResults();
@@ -109,9 +109,9 @@ void LocalMapper::ProcessKeyframe(const KeyframeJob& job) {
       in.segment = k->segment;
       in.T_world_cam = k->T_world_cam;
       in.handed_over = job.handed_over;
-      in.points_cam = job.points_cam;
-      in.detections_2d = job.detections_2d;
-      if (job.has_detections_3d) in.detections_3d = job.detections_3d;
+      in.points_cam = std::move(job.points_cam);  // 2.6 MB a keyframe on the stress preset
+      in.detections_2d = std::move(job.detections_2d);
+      if (job.has_detections_3d) in.detections_3d = std::move(job.detections_3d);
       objects_->ProcessKeyframe(in);
     } else {
       objects_->IntegrateResults();

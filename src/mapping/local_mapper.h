@@ -77,7 +77,7 @@ class LocalMapper {
   void Stop();
   /// Queues a keyframe (blocks while the queue is full). False after Stop().
   bool Push(KeyframeJob job);
-  /// Objects: the front end runs after local BA on every keyframe (not owned; may be null).
+  /// Objects: the front end runs before local BA on every keyframe (not owned; may be null).
   /// Finished reconstructions wake the mapper (a job without keyframe) so they reach the map
   /// at once (Alg. 2: the mapper drains the results without blocking).
   void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end);
@@ -87,7 +87,7 @@ class LocalMapper {
   bool idle() const { return busy_.load() == 0; }
 
   /// The whole per-keyframe work, in the calling thread (synchronous mode, and the thread body).
-  void ProcessKeyframe(const KeyframeJob& job);
+  void ProcessKeyframe(KeyframeJob job);
 
   std::vector<MappingTimes> times() const;
 

@@ -11,6 +11,7 @@
 #include "objects/map_association.h"
 #include "objects/mask_rays.h"
 #include "objects/matching_2d3d.h"
+#include "objects/point_grid.h"
 #include "shape/box_init.h"
 
 namespace dspslam::objects {
@@ -123,10 +124,11 @@ struct LidarBox {
 };
 
 // Points `box` holds and no box of `others` does; counting stops at `enough`.
-static int PointsInBox(const std::vector<Vec3>& points_lidar, const LidarBox& box,
-                       const std::vector<LidarBox>& others, int enough) {
+static int PointsInBox(const std::vector<Vec3>& points_lidar, const PointGrid& grid,
+                       const LidarBox& box, const std::vector<LidarBox>& others, int enough) {
   int n = 0;
-  for (const Vec3& p : points_lidar) {
+  for (int i : grid.Near(box.centre.x(), box.centre.y(), std::sqrt(box.r_sq))) {
+    const Vec3& p = points_lidar[i];
     if (!box.Holds(p) ||
         std::ranges::any_of(others, [&](const LidarBox& b) { return b.Holds(p); })) {
       continue;
@@ -155,26 +157,25 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
   for (const detect::Detection3D& d : raw3d) {
     if (registry_.Passes(d)) dets3d.push_back(d);
   }
-  // Points of each box: a bounding-circle test in the ground plane first (one multiply-add
-  // per box), the oriented box test only for the few points that pass it.
+  // Points of each box: the grid cells under its bounding circle, the oriented box test only
+  // for the points in the circle. A point in two boxes belongs to the first.
+  constexpr double kGridCellM = 1.0;  // a pedestrian's box spans ~2 × 2 cells, a car's ~6 × 6
+  const PointGrid grid(points_lidar, kGridCellM);
   std::vector<std::vector<Vec3>> box_points(dets3d.size());
-  std::vector<double> radius_sq(dets3d.size());
+  std::vector<bool> claimed(points_lidar.size(), false);
   for (size_t k = 0; k < dets3d.size(); ++k) {
-    const double r = 0.5 * dets3d[k].dimensions.head<2>().norm() + options_.box_margin_m;
-    radius_sq[k] = r * r;
-  }
-  for (size_t i = 0; i < points_lidar.size(); ++i) {
-    for (size_t k = 0; k < dets3d.size(); ++k) {
-      const double dx = points_lidar[i].x() - dets3d[k].centre.x();
-      const double dy = points_lidar[i].y() - dets3d[k].centre.y();
-      if (dx * dx + dy * dy > radius_sq[k]) continue;
-      if (dets3d[k].Contains(points_lidar[i], options_.box_margin_m)) {
-        // The box is z-up in the LiDAR frame, so the height above its bottom is a z difference.
-        const double above_bottom =
-            points_lidar[i].z() - (dets3d[k].centre.z() - 0.5 * dets3d[k].dimensions.z());
-        if (above_bottom >= options_.ground_clearance_m) box_points[k].push_back(in.points_cam[i]);
-        break;
+    const detect::Detection3D& d = dets3d[k];
+    const double r = 0.5 * d.dimensions.head<2>().norm() + options_.box_margin_m;
+    for (int i : grid.Near(d.centre.x(), d.centre.y(), r)) {
+      const Vec3& p = points_lidar[i];
+      if (claimed[i] || (p - d.centre).head<2>().squaredNorm() > r * r ||
+          !d.Contains(p, options_.box_margin_m)) {
+        continue;
       }
+      claimed[i] = true;
+      // The box is z-up in the LiDAR frame, so the height above its bottom is a z difference.
+      const double above_bottom = p.z() - (d.centre.z() - 0.5 * d.dimensions.z());
+      if (above_bottom >= options_.ground_clearance_m) box_points[k].push_back(in.points_cam[i]);
     }
   }
   // 2D–3D matching (Alg. 1 line 3) when masks are given.
@@ -272,7 +273,7 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
       }
       occupied =
           PointsInBox(
-              points_lidar,
+              points_lidar, grid,
               LidarBox(T_lidar_world * o.T_world_obj, o.dimensions, options_.ground_clearance_m),
               displaced, options_.occupied_min_points) >= options_.occupied_min_points;
     }

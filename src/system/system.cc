@@ -153,7 +153,7 @@ void System::Handle(Event event) {
       job.detections_3d = std::move(*boxes);
     }
     if (sync) {
-      mapper_.ProcessKeyframe(job);
+      mapper_.ProcessKeyframe(std::move(job));
     } else {
       mapper_.Push(std::move(job));
     }
