@@ -18,9 +18,9 @@ PointGrid::PointGrid(const std::vector<geometry::Vec3>& points, double cell_m) :
     max_x = std::max(max_x, p.x());
     max_y = std::max(max_y, p.y());
   }
-  // A far stray return would make the dense array huge; cells grow instead (at most 2048 a
-  // side), which costs only more candidates per query.
-  cell_ = std::max(cell_, std::max(max_x - min_x_, max_y - min_y_) / 2047.0);
+  // A far stray return would make the dense array huge; cells grow instead (at most 1024 a
+  // side, 4 MB), which costs only more candidates per query.
+  cell_ = std::max(cell_, std::max(max_x - min_x_, max_y - min_y_) / 1023.0);
   nx_ = static_cast<int>(std::floor((max_x - min_x_) / cell_)) + 1;
   ny_ = static_cast<int>(std::floor((max_y - min_y_) / cell_)) + 1;
   // Counting sort by cell: the indices of one cell stay ascending.
@@ -36,13 +36,17 @@ PointGrid::PointGrid(const std::vector<geometry::Vec3>& points, double cell_m) :
   for (size_t i = 0; i < points.size(); ++i) index_[fill[cell_of[i]]++] = static_cast<int>(i);
 }
 
-int PointGrid::CellX(double x) const {
-  return std::clamp(static_cast<int>(std::floor((x - min_x_) / cell_)), 0, nx_ - 1);
+// Clamped in floating point before the cast: a query far outside the cloud (or a NaN) must
+// not overflow the int.
+static int ClampedCell(double offset, double cell, int n) {
+  const double c = std::floor(offset / cell);
+  if (c >= n - 1) return n - 1;
+  return c >= 0 ? static_cast<int>(c) : 0;
 }
 
-int PointGrid::CellY(double y) const {
-  return std::clamp(static_cast<int>(std::floor((y - min_y_) / cell_)), 0, ny_ - 1);
-}
+int PointGrid::CellX(double x) const { return ClampedCell(x - min_x_, cell_, nx_); }
+
+int PointGrid::CellY(double y) const { return ClampedCell(y - min_y_, cell_, ny_); }
 
 std::vector<int> PointGrid::Near(double x, double y, double radius) const {
   std::vector<int> out;

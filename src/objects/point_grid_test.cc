@@ -55,6 +55,7 @@ TEST(PointGrid, DiscsAtTheEdgeOrOutsideTheCloud) {
   EXPECT_TRUE(grid.Near(-10, 0, 2).empty());
   ExpectCoversDisc(points, grid, 0, 0, 100);  // one query over the whole cloud
   EXPECT_EQ(grid.Near(0, 0, 100).size(), points.size());
+  EXPECT_EQ(grid.Near(0, 0, 1e300).size(), points.size());  // no int overflow in the cells
   EXPECT_TRUE(PointGrid({}, 1.0).Near(0, 0, 5).empty());
 }
 
