@@ -32,6 +32,9 @@ long KeyframeLikeRound() {
 
 #if defined(__GLIBC__)
 TEST(KeepFreedMemoryForReuse, LaterRoundsTakeNoPageFaults) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "the sanitizer's own allocator replaces glibc's (and quarantines freed memory)";
+#endif
   KeepFreedMemoryForReuse();
   KeyframeLikeRound();  // the heap grows once
   KeyframeLikeRound();
