@@ -116,6 +116,11 @@ TrajectoryReport EvaluateTrajectory(const io::Trajectory& gt, const io::Trajecto
   const AlignedPairs pairs = MakeAlignedPairs(gt, est, association, report.T_gt_est);
   report.gt_length_m = PathLength(pairs.gt);
   report.est_length_m = PathLength(pairs.est);
+  const auto displacement = [](const std::vector<geometry::SE3>& poses) {
+    return (poses.back().translation() - poses.front().translation()).norm();
+  };
+  report.gt_displacement_m = displacement(pairs.gt);
+  report.est_displacement_m = displacement(pairs.est);
   report.duration_s = static_cast<double>(pairs.t_ns.back() - pairs.t_ns.front()) / 1e9;
   report.ate = ComputeAte(pairs);
   report.rpe = ComputeRpe(pairs, options.rpe);
@@ -135,11 +140,15 @@ Json ToJson(const TrajectoryReport& report) {
   j["ground_truth"] = {{"name", report.gt_name},
                        {"format", or_null(report.gt_format)},
                        {"poses", report.gt_poses},
-                       {"path_length_m", report.gt_length_m}};
+                       {"path_length_m", report.gt_length_m},
+                       {"displacement_m", report.gt_displacement_m}};
   j["estimate"] = {{"name", report.est_name},
                    {"format", or_null(report.est_format)},
                    {"poses", report.est_poses},
-                   {"path_length_m", report.est_length_m}};
+                   {"path_length_m", report.est_length_m},
+                   {"displacement_m", report.est_displacement_m}};
+  j["displacement_ratio"] =
+      number_if(report.gt_displacement_m > 0, report.est_displacement_m / report.gt_displacement_m);
   const bool by_time = report.association_mode == AssociationMode::kTimestamp;
   j["association"] = {{"mode", ToString(report.association_mode)},
                       {"max_dt_s", number_if(by_time, static_cast<double>(report.max_dt_ns) / 1e9)},
@@ -215,6 +224,12 @@ std::string FormatReportTable(const TrajectoryReport& r) {
   out +=
       fmt::format("  path length   ground truth {:.2f} m, estimate {:.2f} m (aligned), {:.1f} s\n",
                   r.gt_length_m, r.est_length_m, r.duration_s);
+  if (r.gt_displacement_m > 0) {
+    out += fmt::format(
+        "  start to end  ground truth {:.2f} m, estimate {:.2f} m (ratio {:.4f}{})\n",
+        r.gt_displacement_m, r.est_displacement_m, r.est_displacement_m / r.gt_displacement_m,
+        r.alignment_mode == AlignmentMode::kSim3 ? ", after the Sim3 scale" : "");
+  }
   const geometry::Sim3& S = r.T_gt_est;
   const geometry::Vec3 w = geometry::LogSO3(S.rotation());
   const double angle = w.norm();

@@ -47,7 +47,12 @@ struct TrajectoryReport {
 
   double gt_length_m = 0;   ///< ground-truth path length over the associated poses
   double est_length_m = 0;  ///< aligned estimate's path length over the associated poses
-  double duration_s = 0;    ///< ground-truth time span of the associated poses
+  /// Straight-line distance from the first to the last associated pose. Their ratio
+  /// (estimate / ground truth) shows a path that comes out short (< 1) or long, alignment-free
+  /// for se3 and none.
+  double gt_displacement_m = 0;
+  double est_displacement_m = 0;
+  double duration_s = 0;  ///< ground-truth time span of the associated poses
 
   AteResult ate;
   RpeResult rpe;

@@ -115,11 +115,16 @@ TEST(TrajectoryReport, ScaleDriftIsRemovedBySim3ButNotBySe3) {
   options.alignment = AlignmentMode::kSE3;
   const TrajectoryReport se3 = EvaluateTrajectory(gt, est, options);
   EXPECT_GT(se3.drift.t_rel_percent, 0.9);
+  // The path comes out 1 % long, start to end, whatever the rigid alignment.
+  EXPECT_NEAR(se3.est_displacement_m / se3.gt_displacement_m, 1.01, 1e-9);
+  EXPECT_GT(se3.gt_displacement_m, 10.0);
+  EXPECT_NEAR(ToJson(se3)["displacement_ratio"].get<double>(), 1.01, 1e-9);
   options.alignment = AlignmentMode::kSim3;
   const TrajectoryReport sim3 = EvaluateTrajectory(gt, est, options);
   EXPECT_NEAR(sim3.T_gt_est.scale(), 1 / 1.01, 1e-9);
   EXPECT_LT(sim3.drift.t_rel_percent, 1e-6);
   EXPECT_LT(sim3.ate.translation_m.rmse, 1e-9);
+  EXPECT_NEAR(sim3.est_displacement_m / sim3.gt_displacement_m, 1.0, 1e-9);
 }
 
 TEST(TrajectoryReport, ShortPathAndIndexAssociation) {

@@ -337,13 +337,17 @@ void WriteObjectsJson(const std::filesystem::path& path, const std::vector<SimOb
       const auto ns = [&](double t) {
         return time_origin_ns + static_cast<int64_t>(std::llround(t * 1e9));
       };
-      e["motion"] = {
-          {"type", "straight, trapezoidal speed (15 % ramps)"},
-          {"start", {o.motion.start.x(), o.motion.start.y(), o.motion.start.z()}},
-          {"direction", {o.motion.direction.x(), o.motion.direction.y(), o.motion.direction.z()}},
-          {"distance", o.motion.distance},
-          {"t0_ns", ns(o.motion.t0)},
-          {"t1_ns", ns(o.motion.t1)}};
+      if (o.motion.path) {
+        e["motion"] = {{"type", "along the streets (see trajectory)"}};
+      } else {
+        e["motion"] = {
+            {"type", "straight, trapezoidal speed (15 % ramps)"},
+            {"start", {o.motion.start.x(), o.motion.start.y(), o.motion.start.z()}},
+            {"direction", {o.motion.direction.x(), o.motion.direction.y(), o.motion.direction.z()}},
+            {"distance", o.motion.distance},
+            {"t0_ns", ns(o.motion.t0)},
+            {"t1_ns", ns(o.motion.t1)}};
+      }
       json traj = json::array();
       for (size_t i = 0; i < times_ns.size(); ++i) {
         traj.push_back(

@@ -6,7 +6,9 @@
 #include <numbers>
 #include <thread>
 
+#include "sim/footprint.h"
 #include "sim/random.h"
+#include "sim/traffic.h"
 
 namespace dspslam::sim {
 namespace {
@@ -16,25 +18,7 @@ using Eigen::Vector3d;
 using geometry::SE3;
 
 constexpr double kPi = std::numbers::pi;
-constexpr double kRamp = 0.15;  // share of a motion spent accelerating (and braking)
-
-struct Footprint {
-  Vector2d c = Vector2d::Zero();
-  Vector2d half = Vector2d::Zero();
-  double yaw = 0.0;
-};
-
-bool Overlap(const Footprint& a, const Footprint& b) {
-  const Vector2d ax[2] = {{std::cos(a.yaw), std::sin(a.yaw)}, {-std::sin(a.yaw), std::cos(a.yaw)}};
-  const Vector2d bx[2] = {{std::cos(b.yaw), std::sin(b.yaw)}, {-std::sin(b.yaw), std::cos(b.yaw)}};
-  const Vector2d d = b.c - a.c;
-  auto separated = [&](const Vector2d& n) {
-    const double ra = a.half.x() * std::abs(ax[0].dot(n)) + a.half.y() * std::abs(ax[1].dot(n));
-    const double rb = b.half.x() * std::abs(bx[0].dot(n)) + b.half.y() * std::abs(bx[1].dot(n));
-    return std::abs(d.dot(n)) > ra + rb;
-  };
-  return !(separated(ax[0]) || separated(ax[1]) || separated(bx[0]) || separated(bx[1]));
-}
+constexpr double kRamp = ObjectMotion::kRamp;
 
 double Param(const shape::ShapeFamily& f, const shape::ShapeParams& p, const char* name,
              double fallback) {
@@ -217,6 +201,40 @@ class Placer {
     if (!Free(f, c.dims.z())) return false;
     occupied_.push_back(f);
     reserved_.push_back(false);
+    SimObject o = Make(c,
+                       SE3(Eigen::AngleAxisd(yaw, Vector3d::UnitZ()).toRotationMatrix(),
+                           Vector3d(xy.x(), xy.y(), ground + 0.5 * c.dims.z())),
+                       placement);
+    if (motion) {
+      o.motion = *motion;
+      o.motion.start = o.T_world_obj.translation();
+    }
+    objects_.push_back(std::move(o));
+    return true;
+  }
+
+  /// Places street traffic (traffic.h keeps it clear of other moving things) and keeps the
+  /// ground it covers during [0, duration] free of the objects placed later.
+  bool PlaceMoving(const Candidate& c, const SE3& T_world_obj, const ObjectMotion& motion,
+                   const char* placement, double duration) {
+    if (full()) return false;
+    SimObject o = Make(c, T_world_obj, placement);
+    o.motion = motion;
+    const Vector2d half(0.5 * c.dims.x() + 0.3, 0.5 * c.dims.y() + 0.3);
+    Footprint last{Vector2d::Constant(1e18), half, 0.0};
+    for (double t = -0.5; t <= duration + 0.5; t += 0.25) {
+      const SE3 T = o.PoseAt(t);
+      const Footprint f{T.translation().head<2>(), half,
+                        std::atan2(T.rotation()(1, 0), T.rotation()(0, 0))};
+      if ((f.c - last.c).norm() < 1.0 && std::abs(f.yaw - last.yaw) < 0.2) continue;
+      Reserve(f);
+      last = f;
+    }
+    objects_.push_back(std::move(o));
+    return true;
+  }
+
+  SimObject Make(const Candidate& c, const SE3& T_world_obj, const char* placement) const {
     SimObject o;
     o.id = static_cast<int>(objects_.size()) + 1;
     o.cls = c.cls;
@@ -225,14 +243,8 @@ class Placer {
     o.shape = c.shape;
     Rng arng = Rng::Stream(seed_, 0xa99e, static_cast<uint64_t>(o.id));
     o.appearance = MakeAppearance(c.cls, FamilyOf(c.cls), *c.shape, arng);
-    o.T_world_obj = SE3(Eigen::AngleAxisd(yaw, Vector3d::UnitZ()).toRotationMatrix(),
-                        Vector3d(xy.x(), xy.y(), ground + 0.5 * c.dims.z()));
-    if (motion) {
-      o.motion = *motion;
-      o.motion.start = o.T_world_obj.translation();
-    }
-    objects_.push_back(std::move(o));
-    return true;
+    o.T_world_obj = T_world_obj;
+    return o;
   }
 
   /// Keeps vehicles out of a region (the sight line between a pedestrian and the road).
@@ -322,12 +334,24 @@ double ObjectMotion::SpeedAt(double t) const {
 
 SE3 SimObject::PoseAt(double t) const {
   if (!motion.moving) return T_world_obj;
+  if (motion.path) {
+    const double s = motion.path->DistanceAt(t + motion.time_shift) + motion.distance_shift;
+    const Vector3d p = motion.path->Planar(s);
+    const Vector2d left(-std::sin(p.z()), std::cos(p.z()));
+    const Vector2d xy = p.head<2>() + motion.lateral_shift * left;
+    return SE3(Eigen::AngleAxisd(p.z(), Vector3d::UnitZ()).toRotationMatrix(),
+               Vector3d(xy.x(), xy.y(), T_world_obj.translation().z()));
+  }
   return SE3(T_world_obj.rotation(), motion.start + motion.direction * motion.DistanceAt(t));
 }
 
 Eigen::Vector3d SimObject::VelocityAt(double t) const {
-  return motion.moving ? Eigen::Vector3d(motion.direction * motion.SpeedAt(t))
-                       : Eigen::Vector3d::Zero();
+  if (!motion.moving) return Vector3d::Zero();
+  if (motion.path) {
+    const double h = 1e-3;
+    return (PoseAt(t + h).translation() - PoseAt(t - h).translation()) / (2.0 * h);
+  }
+  return motion.direction * motion.SpeedAt(t);
 }
 
 std::vector<SimObject> PlaceObjects(const World& world, const Route& route, double duration,
@@ -428,6 +452,28 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
                         Vector2d(3.0, 0.5 * (lat_hi - lat_lo)), side.AlongYaw()});
       }
     }
+  }
+
+  // 1b. Street traffic (queues, oncoming, cross traffic, crossing pedestrians).
+  {
+    class Sink : public TrafficSink {
+     public:
+      Sink(Placer* placer, double duration) : placer_(placer), duration_(duration) {}
+      Vector3d Draw(ObjectClass cls) override {
+        last_ = placer_->Draw(cls);
+        return last_.dims;
+      }
+      bool Place(const SE3& T_world_obj, const ObjectMotion& motion,
+                 const char* placement) override {
+        return placer_->PlaceMoving(last_, T_world_obj, motion, placement, duration_);
+      }
+
+     private:
+      Placer* placer_;
+      double duration_;
+      Placer::Candidate last_;
+    } sink(&placer, duration);
+    PlaceTraffic(world, route, duration, options, seed, placer.objects(), &sink);
   }
 
   // Every class at least once, before the streets fill up (short routes, sparse settings).

@@ -32,23 +32,43 @@ struct ObjectOptions {
   double group_share = 0.6;          ///< share of standing pedestrians in groups of 2–5
   int moving_cars = 1;               ///< cars driving in the opposite lane, per leg of the route
   int moving_pedestrians = 1;        ///< pedestrians walking along the sidewalks, per leg
-  int max_objects = 400;             ///< upper limit on the number of objects
-  bool all_classes = true;           ///< make sure every class appears at least once
-  double mesh_cell = 0.045;          ///< marching-cubes cell size of the object meshes, m
-  int mesh_resolution_min = 40;      ///< cells along the longest box axis, at least
-  int mesh_resolution_max = 160;     ///< and at most
+  // Traffic that follows the streets (turns, stops and starts; see docs/simulator.md).
+  int queue_ahead = 0;        ///< vehicles ahead of the ego in its lane, following it
+  int queue_behind = 0;       ///< vehicles behind the ego in its lane
+  int queue_left = 0;         ///< vehicles in a second lane on the ego's left, same direction
+  double queue_gap_m = 3.0;   ///< mean bumper-to-bumper gap in the queues at rest, m
+  double queue_lead_s = 1.0;  ///< each vehicle ahead does what the one behind does this much later
+  int oncoming = 0;           ///< vehicles per leg coming the other way, turning or going on
+  int cross_traffic = 0;      ///< vehicles per intersection passed that wait for the ego to pass
+  int crossing_pedestrians = 0;   ///< pedestrians per leg crossing the street on a zebra
+  double traffic_speed = 8.0;     ///< cruise speed of the oncoming and crossing traffic, m/s
+  int max_objects = 400;          ///< upper limit on the number of objects
+  bool all_classes = true;        ///< make sure every class appears at least once
+  double mesh_cell = 0.045;       ///< marching-cubes cell size of the object meshes, m
+  int mesh_resolution_min = 40;   ///< cells along the longest box axis, at least
+  int mesh_resolution_max = 160;  ///< and at most
 };
 
-/// Straight-line motion with a smooth start and stop (trapezoidal speed profile, 15 % of the
-/// time accelerating and 15 % braking); at rest before t0 and after t1.
+/// How an object moves. Without `path`: a straight line with a smooth start and stop
+/// (trapezoidal speed profile, 15 % of the time accelerating and 15 % braking), at rest before
+/// t0 and after t1. With `path`: the object drives along a route of its own (turns, stops at
+/// intersections) or along the ego's route in a queue, its centre at arc length
+/// path->DistanceAt(t + time_shift) + distance_shift, moved `lateral_shift` to the left of it.
 struct ObjectMotion {
+  static constexpr double kRamp = 0.15;  ///< share of a straight motion spent accelerating
+
   bool moving = false;
   Eigen::Vector3d start = Eigen::Vector3d::Zero();       ///< position at t <= t0 (world)
   Eigen::Vector3d direction = Eigen::Vector3d::UnitX();  ///< unit
   double distance = 0.0;                                 ///< metres travelled from t0 to t1
   double t0 = 0.0, t1 = 1.0;                             ///< seconds (route time)
 
-  /// Distance travelled at t.
+  std::shared_ptr<const Route> path;
+  double time_shift = 0.0;      ///< s
+  double distance_shift = 0.0;  ///< m
+  double lateral_shift = 0.0;   ///< m, to the left of the path
+
+  /// Distance travelled at t (straight-line motion).
   double DistanceAt(double t) const;
   double SpeedAt(double t) const;
 };

@@ -30,7 +30,9 @@ camera::CameraOptions Pinhole(int w, int h, double f, double fps) {
 
 }  // namespace
 
-std::vector<std::string> PresetNames() { return {"tiny", "demo", "fisheye", "loop", "stress"}; }
+std::vector<std::string> PresetNames() {
+  return {"tiny", "demo", "fisheye", "loop", "stress", "queue"};
+}
 
 std::string PresetDescription(std::string_view name) {
   if (name == "tiny") return "416x128 pinhole + 32-beam LiDAR, 2 s, every class (unit tests)";
@@ -40,6 +42,9 @@ std::string PresetDescription(std::string_view name) {
   if (name == "loop")
     return "1242x375 grey pinhole at 10 Hz + LiDAR, around a block and past the start";
   if (name == "stress") return "1242x375 pinhole + LiDAR, 24 s of crowded streets (>= 60 objects)";
+  if (name == "queue")
+    return "1242x375 pinhole at 10 Hz + LiDAR, 15 s creeping in two lanes of slow traffic "
+           "(the real KITTI clip's situation)";
   return "";
 }
 
@@ -112,6 +117,31 @@ SimOptions MakePreset(std::string_view name, uint64_t seed) {
     o.objects.moving_cars = 1;
     o.objects.moving_pedestrians = 4;
     Realistic(&o.detector, 1.5);
+    return o;
+  }
+  if (name == "queue") {
+    // Like ../shared/data/kitti_raw_0052_78: the ego creeps forward at about 1 m/s in a queue,
+    // with a second queue on its left (the street's other lane, as on a one-way street), most of
+    // the vehicles in view moving slowly with it; a few cars parked on the right.
+    o.duration_s = 15.0;
+    o.route.nodes = {{0, 1}, {1, 1}, {2, 1}};
+    o.route.start_fraction = 0.35;
+    o.route.speed_min = 0.5;
+    o.route.speed_max = 3.0;
+    o.route.cruise_speed = 1.2;
+    o.route.speed_variation = 0.7;
+    o.route.speed_wavelength = 6.0;
+    o.route.accel = 0.8;
+    o.camera.fps = 10.0;
+    o.objects.moving_cars = 0;
+    o.objects.parking_density = 0.5;
+    o.objects.bus_share = 0.25;
+    o.objects.queue_ahead = 4;
+    o.objects.queue_behind = 2;
+    o.objects.queue_left = 6;
+    o.objects.queue_gap_m = 2.5;
+    o.objects.queue_lead_s = 0.8;
+    Realistic(&o.detector, 1.0);
     return o;
   }
   std::string known;

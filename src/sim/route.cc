@@ -259,6 +259,53 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
     }
   }
 
+  // Where the path comes closest to each intersection on the way from the previous one (a loop
+  // passes some twice).
+  for (size_t k = 0; k < N.size(); ++k) {
+    const Vector2d& c = N[k];
+    const int from = k == 0 ? 0 : static_cast<int>(node_s_.back() / ds_);
+    const double reach = k == 0 ? 0.0 : (N[k] - N[k - 1]).norm() + 30.0;
+    const int to = std::min(n - 1, from + static_cast<int>(std::ceil(reach / ds_)));
+    int best = from;
+    double best_d = 1e18;
+    for (int i = from; i <= to; ++i) {
+      const double d = std::hypot(samples_[i].x - c.x(), samples_[i].y - c.y());
+      if (d < best_d) {
+        best_d = d;
+        best = i;
+      }
+    }
+    node_s_.push_back(best * ds_);
+  }
+
+  // Stops: the body origin this far before the intersection centre puts the front of a car at
+  // the stop line (world.cc paints it road_half_width + 3.4 m out).
+  std::vector<RouteStop> stops = options_.stops;
+  {
+    Rng rng = Rng::Stream(seed_, 0x5709);
+    for (size_t k = 1; k < nodes.size(); ++k) {
+      if (rng.Bernoulli(options_.stop_share))
+        stops.push_back({static_cast<int>(k), options_.stop_dwell_s * rng.Uniform(0.5, 1.5)});
+    }
+  }
+  std::vector<std::pair<int, double>> stop_samples;  // sample index, dwell
+  for (const RouteStop& st : stops) {
+    if (st.node < 1 || st.node >= static_cast<int>(nodes.size()))
+      Fail("stops: node " + std::to_string(st.node) + " is not one of nodes[1..]");
+    const Vector2d& c = N[st.node];
+    const Vector2d& d = dirs[st.node - 1];
+    const double back = world.options().road_half_width + 3.4 + 2.3;
+    const int i0 = static_cast<int>(node_s_[st.node - 1] / ds_);
+    const int i1 = static_cast<int>(node_s_[st.node] / ds_);
+    int at = -1;
+    for (int i = std::max(i0, 1); i <= i1 && at < 0; ++i) {
+      if ((Vector2d(samples_[i].x, samples_[i].y) - c).dot(d) >= -back) at = i;
+    }
+    if (at < 0) Fail("stops: no room to stop before nodes[" + std::to_string(st.node) + "]");
+    stop_samples.push_back({at, std::max(0.0, st.dwell_s)});
+  }
+  std::sort(stop_samples.begin(), stop_samples.end());
+
   // Speed profile.
   const RouteOptions& o = options_;
   std::vector<double> v(n);
@@ -270,11 +317,15 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
     if (kappa > 1e-9) target = std::min(target, std::sqrt(o.lateral_accel / kappa));
     v[i] = std::max(target, o.speed_min);
   }
-  for (int pass = 0; pass < 2; ++pass) {
+  const auto limit_accel = [&] {
+    for (const auto& [i, dwell] : stop_samples) v[i] = 0.0;
     for (int i = 1; i < n; ++i)
       v[i] = std::min(v[i], std::sqrt(v[i - 1] * v[i - 1] + 2.0 * o.accel * ds_));
     for (int i = n - 2; i >= 0; --i)
       v[i] = std::min(v[i], std::sqrt(v[i + 1] * v[i + 1] + 2.0 * o.decel * ds_));
+  };
+  for (int pass = 0; pass < 2; ++pass) {
+    limit_accel();
     // Moving average over ±4 m (makes the acceleration continuous).
     const int w = static_cast<int>(4.0 / ds_);
     std::vector<double> prefix(n + 1, 0.0);
@@ -286,10 +337,25 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
     }
     v = sm;
   }
-  for (int i = 0; i < n; ++i) samples_[i].speed = std::clamp(v[i], o.speed_min, o.speed_max);
+  // The smoothing lifts the stops off zero: brake and start again with the plain limits (speed
+  // below speed_min only there).
+  if (!stop_samples.empty()) limit_accel();
+  for (int i = 0; i < n; ++i) {
+    samples_[i].speed = stop_samples.empty() ? std::clamp(v[i], o.speed_min, o.speed_max)
+                                             : std::min(v[i], o.speed_max);
+  }
   t_.assign(n, 0.0);
-  for (int i = 1; i < n; ++i)
+  size_t next_stop = 0;
+  for (int i = 1; i < n; ++i) {
     t_[i] = t_[i - 1] + 2.0 * ds_ / (samples_[i - 1].speed + samples_[i].speed);
+    if (next_stop < stop_samples.size() && stop_samples[next_stop].first == i - 1) {
+      if (depart_.empty()) depart_ = t_;
+      depart_[i - 1] = t_[i - 1] + stop_samples[next_stop].second;
+      stops_.push_back({(i - 1) * ds_, t_[i - 1], depart_[i - 1]});
+      t_[i] += stop_samples[next_stop++].second;
+    }
+    if (!depart_.empty()) depart_[i] = t_[i];
+  }
   for (int i = 0; i < n; ++i) {
     const int a = std::max(0, i - 1), b = std::min(n - 1, i + 1);
     const double dv = samples_[b].speed - samples_[a].speed;
@@ -324,8 +390,30 @@ double Route::DistanceAt(double t) const {
   const int i = static_cast<int>(it - t_.begin()) - 1;
   // Constant acceleration within the cell: solve s from t exactly for linear speed in s would
   // need a root; linear interpolation of s(t) is accurate to well below a millimetre here.
-  const double a = (t - t_[i]) / (t_[i + 1] - t_[i]);
+  const double leave = depart_.empty() ? t_[i] : depart_[i];
+  if (t <= leave) return i * ds_;  // at rest at a stop
+  const double a = (t - leave) / (t_[i + 1] - leave);
   return (i + a) * ds_;
+}
+
+double Route::TimeAt(double s) const {
+  const int n = static_cast<int>(samples_.size());
+  if (s <= 0.0) return s / samples_.front().speed;
+  if (s >= (n - 1) * ds_) return t_.back() + (s - (n - 1) * ds_) / samples_.back().speed;
+  const int i = static_cast<int>(s / ds_);
+  const double leave = depart_.empty() ? t_[i] : depart_[i];
+  return leave + (s / ds_ - i) * (t_[i + 1] - leave);
+}
+
+Eigen::Vector3d Route::Planar(double s) const {
+  const double end = (samples_.size() - 1) * ds_;
+  if (s >= 0.0 && s <= end) {
+    const Sample p = At(s);
+    return {p.x, p.y, p.heading};
+  }
+  const Sample& e = s < 0.0 ? samples_.front() : samples_.back();
+  const double extra = s < 0.0 ? s : s - end;
+  return {e.x + extra * std::cos(e.heading), e.y + extra * std::sin(e.heading), e.heading};
 }
 
 double Route::Speed(double t) const {
@@ -339,11 +427,10 @@ SE3 Route::BodyPose(double t) const {
   const double s = DistanceAt(t);
   Sample smp;
   if (s < 0.0 || s > (samples_.size() - 1) * ds_) {
-    const Sample& e = s < 0.0 ? samples_.front() : samples_.back();
-    const double extra = s < 0.0 ? s : s - (samples_.size() - 1) * ds_;
-    smp = e;
-    smp.x += extra * std::cos(e.heading);
-    smp.y += extra * std::sin(e.heading);
+    smp = s < 0.0 ? samples_.front() : samples_.back();
+    const Eigen::Vector3d p = Planar(s);
+    smp.x = p.x();
+    smp.y = p.y();
     smp.curvature = 0.0;
     smp.accel = 0.0;
   } else {

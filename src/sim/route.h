@@ -22,6 +22,13 @@
 
 namespace dspslam::sim {
 
+/// A stop at an intersection of the route: the vehicle brakes to rest with its front at the stop
+/// line (world.h), waits, and starts again.
+struct RouteStop {
+  int node = 1;          ///< index into RouteOptions::nodes (1 .. nodes.size() - 1)
+  double dwell_s = 3.0;  ///< time at rest, s
+};
+
 struct RouteOptions {
   /// Intersections (i, j) visited in order (i indexes World::street_x, j street_y); neighbours
   /// must share a street, no U-turns. The drive starts between the first two and ends at the
@@ -41,6 +48,11 @@ struct RouteOptions {
   double bump_amplitude = 0.008;   ///< vertical road bumps, m
   double pitch_per_accel = 0.006;  ///< body pitch per m/s² of acceleration, rad
   double roll_per_accel = 0.008;   ///< body roll per m/s² of lateral acceleration, rad
+  /// Share of the intersections after the first node where the vehicle stops (drawn from the
+  /// seed), and how long it waits there (±50 %), s.
+  double stop_share = 0.0;
+  double stop_dwell_s = 4.0;
+  std::vector<RouteStop> stops;  ///< stops set by the caller (traffic), on top of stop_share
 };
 
 /// Where the sensors sit on the vehicle (body frame: x forward, y left, z up).
@@ -77,12 +89,24 @@ class Route {
   /// turns that do not fit between the intersections, ...).
   Route(const World& world, const RouteOptions& options, uint64_t seed);
 
+  const RouteOptions& options() const { return options_; }
   double length() const { return length_; }
   /// Time to drive the whole path, seconds.
   double duration() const { return t_.back(); }
 
   /// Distance driven at time t (extrapolated linearly outside [0, duration]).
   double DistanceAt(double t) const;
+  /// Time at which the distance s is reached (the first time, for a stop: its arrival).
+  double TimeAt(double s) const;
+  /// The path at distance s, any s (straight on beyond the ends): x, y (world) and heading.
+  Eigen::Vector3d Planar(double s) const;
+  /// Distance at which the path comes closest to the centre of intersection nodes[k].
+  double NodeDistance(int k) const { return node_s_.at(static_cast<size_t>(k)); }
+  /// The stops of the drive: distance, arrival and departure time.
+  struct Stop {
+    double s = 0.0, t_arrive = 0.0, t_depart = 0.0;
+  };
+  const std::vector<Stop>& stops() const { return stops_; }
   /// T_world_body at time t (any t).
   geometry::SE3 BodyPose(double t) const;
   /// Velocity of the body origin in the world, m/s.
@@ -104,7 +128,10 @@ class Route {
   double ds_ = 0.05;
   double length_ = 0.0;
   std::vector<Sample> samples_;  ///< every ds_ metres
-  std::vector<double> t_;        ///< time at each sample
+  std::vector<double> t_;        ///< time at each sample (arrival, for a stop)
+  std::vector<double> depart_;   ///< time leaving each sample (empty: no stops, = t_)
+  std::vector<Stop> stops_;      ///< in order of distance
+  std::vector<double> node_s_;
   std::vector<RouteLeg> legs_;
   std::vector<std::array<double, 2>> leg_s_;  ///< arc-length range of each leg's straight line
   uint32_t seed_ = 0;
