@@ -7,7 +7,7 @@ PACKAGES=(
   g++ cmake ninja-build ccache pkg-config git
   libeigen3-dev
   libopencv-dev
-  libspdlog-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev
+  libspdlog-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev libzstd-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libembree-dev
   libceres-dev

@@ -96,7 +96,7 @@ std::unique_ptr<Sequence> OpenGenericSequence(const fs::path& root, const fs::pa
   if (info.settings.lidar) {
     internal::RequireFolder(root / "lidar", "LiDAR folder (sequence.yaml has a LiDAR section)");
     scans = ReadTimestampList(root / "lidar" / "timestamps.txt", root / "lidar" / "scans");
-    for (const auto& file : scans.files) CheckLidarBinSize(file, kGenericFloatsPerPoint);
+    for (const auto& file : scans.files) CheckLidarScanFile(file, kGenericFloatsPerPoint);
   }
 
   const fs::path gt = root / "groundtruth" / "poses_tum.txt";

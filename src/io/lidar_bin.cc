@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/files.h"
+#include "io/lidar_pcz.h"
 
 namespace dspslam::io {
 namespace fs = std::filesystem;
@@ -46,6 +47,18 @@ std::uintmax_t CheckedSize(const fs::path& path, int floats_per_point) {
 
 void CheckLidarBinSize(const fs::path& path, int floats_per_point) {
   CheckedSize(path, floats_per_point);
+}
+
+std::vector<lidar::LidarPoint> ReadLidarScanFile(const fs::path& path, int floats_per_point) {
+  return path.extension() == kPczExtension ? ReadLidarPcz(path)
+                                           : ReadLidarBin(path, floats_per_point);
+}
+
+void CheckLidarScanFile(const fs::path& path, int floats_per_point) {
+  if (path.extension() == kPczExtension)
+    CheckLidarPczHeader(path);
+  else
+    CheckLidarBinSize(path, floats_per_point);
 }
 
 std::vector<lidar::LidarPoint> ReadLidarBin(const fs::path& path, int floats_per_point) {

@@ -25,4 +25,10 @@ void WriteLidarBin(const std::filesystem::path& path, const std::vector<lidar::L
 /// Throws core::InputError like ReadLidarBin when the size is wrong; only looks at the size.
 void CheckLidarBinSize(const std::filesystem::path& path, int floats_per_point);
 
+/// A scan file of either format by its extension: .pcz (lidar_pcz.h) or float32 records.
+std::vector<lidar::LidarPoint> ReadLidarScanFile(const std::filesystem::path& path,
+                                                 int floats_per_point);
+/// The cheap check of either format (CheckLidarBinSize or CheckLidarPczHeader).
+void CheckLidarScanFile(const std::filesystem::path& path, int floats_per_point);
+
 }  // namespace dspslam::io

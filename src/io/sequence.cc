@@ -139,7 +139,7 @@ lidar::LidarScan FileSequence::LoadScan(int index) const {
   lidar::LidarScan scan;
   scan.t_ns = info().scan_times_ns[index];
   scan.index = index;
-  scan.points = ReadLidarBin(scans_[index], floats_per_point_);
+  scan.points = ReadLidarScanFile(scans_[index], floats_per_point_);
   return scan;
 }
 

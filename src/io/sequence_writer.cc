@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/files.h"
 #include "io/lidar_bin.h"
+#include "io/lidar_pcz.h"
 #include "io/settings_internal.h"
 #include "io/trajectory_io.h"
 
@@ -38,6 +39,9 @@ SequenceWriter::SequenceWriter(fs::path root, Settings settings, SequenceWriterO
   settings_.camera.Check();
   settings_.orb.Check();
   if (settings_.lidar) settings_.lidar->Check();
+  if (options_.jpeg_quality < 0 || options_.jpeg_quality > 100) {
+    throw std::invalid_argument("SequenceWriter: jpeg_quality must be 0 (PNG) or 1..100");
+  }
   if (options_.name.find_first_of("\"\\\n") != std::string::npos) {
     throw std::invalid_argument(
         "SequenceWriter: name must not contain quotes, backslashes or newlines");
@@ -77,11 +81,13 @@ void SequenceWriter::AddFrame(int64_t t_ns, const cv::Mat& image) {
   if (!frames_.empty() && t_ns <= frames_.back().first) {
     throw std::invalid_argument("SequenceWriter::AddFrame: times must increase strictly");
   }
-  const std::string name = Numbered(num_frames(), ".png");
+  const bool jpeg = options_.jpeg_quality > 0;
+  const std::string name = Numbered(num_frames(), jpeg ? ".jpg" : ".png");
   const fs::path file = partial_ / "camera0" / "images" / name;
   bool ok = false;
   try {
-    ok = cv::imwrite(file.string(), image);
+    ok = jpeg ? cv::imwrite(file.string(), image, {cv::IMWRITE_JPEG_QUALITY, options_.jpeg_quality})
+              : cv::imwrite(file.string(), image);
   } catch (const cv::Exception& e) {
     core::ThrowInputError(file.string(), "cannot write the image: " + e.err);
   }
@@ -97,8 +103,11 @@ void SequenceWriter::AddScan(const lidar::LidarScan& scan) {
   if (!scans_.empty() && scan.t_ns <= scans_.back().first) {
     throw std::invalid_argument("SequenceWriter::AddScan: times must increase strictly");
   }
-  const std::string name = Numbered(num_scans(), ".bin");
-  WriteLidarBin(partial_ / "lidar" / "scans" / name, scan.points);
+  const std::string name = Numbered(num_scans(), options_.compact_scans ? kPczExtension : ".bin");
+  if (options_.compact_scans)
+    WriteLidarPcz(partial_ / "lidar" / "scans" / name, scan.points);
+  else
+    WriteLidarBin(partial_ / "lidar" / "scans" / name, scan.points);
   scans_.emplace_back(scan.t_ns, name);
 }
 

@@ -20,6 +20,10 @@ namespace dspslam::io {
 struct SequenceWriterOptions {
   std::string name;  ///< written as Sequence.name (empty: not written; readers use the folder name)
   bool overwrite = false;  ///< replace an existing folder at `root` in Finish()
+  /// 0: images as PNG (lossless); 1..100: JPEG at that quality (lossy, about 5x smaller).
+  int jpeg_quality = 0;
+  /// Scans as .pcz (lidar_pcz.h: quantised to 1 mm, about 4x smaller) instead of .bin.
+  bool compact_scans = false;
 };
 
 class SequenceWriter {
@@ -33,10 +37,12 @@ class SequenceWriter {
   SequenceWriter(const SequenceWriter&) = delete;
   SequenceWriter& operator=(const SequenceWriter&) = delete;
 
-  /// Writes camera0/images/<index>.png now. The image must be 8-bit grey or BGR of the settings'
-  /// width x height, and t_ns after the previous frame's (std::invalid_argument otherwise).
+  /// Writes camera0/images/<index>.png (or .jpg) now. The image must be 8-bit grey or BGR of the
+  /// settings' width x height, and t_ns after the previous frame's (std::invalid_argument
+  /// otherwise).
   void AddFrame(int64_t t_ns, const cv::Mat& image);
-  /// Writes lidar/scans/<index>.bin now (5 float32 per point); scan.t_ns must increase
+  /// Writes lidar/scans/<index>.bin now (5 float32 per point; .pcz with compact_scans); scan.t_ns
+  /// must increase
   /// (scan.index is ignored: scans are numbered in the order added).
   void AddScan(const lidar::LidarScan& scan);
   /// Camera poses T_world_cam written to groundtruth/poses_tum.txt.

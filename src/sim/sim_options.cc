@@ -217,6 +217,10 @@ std::vector<SimOptionInfo> BuildTable() {
       DSP_BOOL("output.meshes", output.meshes, "object meshes"),
       DSP_BOOL("output.lidar_labels", output.lidar_labels, "per-point object ids"),
       DSP_BOOL("output.overwrite", output.overwrite, "replace an existing folder"),
+      DSP_INT("output.jpeg_quality", output.jpeg_quality, 0, 100,
+              "0: PNG images; 1-100: JPEG at that quality"),
+      DSP_BOOL("output.compact_scans", output.compact_scans,
+               "scans as .pcz (1 mm steps, zstd; about 4x smaller)"),
   };
 }
 

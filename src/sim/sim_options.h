@@ -20,11 +20,13 @@
 namespace dspslam::sim {
 
 struct OutputOptions {
-  bool masks = true;         ///< groundtruth/masks/<frame>.png
-  bool detections = true;    ///< detections/2d and detections/3d
-  bool meshes = true;        ///< groundtruth/meshes/<id>.ply
-  bool lidar_labels = true;  ///< groundtruth/lidar_labels/<scan>.bin
-  bool overwrite = false;    ///< replace an existing output folder
+  bool masks = true;           ///< groundtruth/masks/<frame>.png
+  bool detections = true;      ///< detections/2d and detections/3d
+  bool meshes = true;          ///< groundtruth/meshes/<id>.ply
+  bool lidar_labels = true;    ///< groundtruth/lidar_labels/<scan>.bin
+  bool overwrite = false;      ///< replace an existing output folder
+  int jpeg_quality = 0;        ///< 0: images as PNG; 1..100: JPEG at that quality (lossy)
+  bool compact_scans = false;  ///< scans as .pcz (quantised to 1 mm, zstd) instead of .bin
 };
 
 /// What the recording gets wrong about itself: the calibration and time stamps written to the

@@ -280,6 +280,8 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
   io::SequenceWriterOptions wopt;
   wopt.name = options_.preset;
   wopt.overwrite = options_.output.overwrite;
+  wopt.jpeg_quality = options_.output.jpeg_quality;
+  wopt.compact_scans = options_.output.compact_scans;
   io::SequenceWriter writer(out, settings(), wopt);
   const fs::path root = writer.partial_path();
   const OutputOptions& oo = options_.output;

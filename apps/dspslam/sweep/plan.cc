@@ -162,8 +162,7 @@ void WritePlan(const Plan& plan) {
   j["timeout_s"] = plan.timeout_s;
   Json metrics = Json::array();
   for (const MetricSpec& m : plan.metrics) {
-    metrics.push_back(
-        {{"key", m.key}, {"label", m.label}, {"higher_is_better", m.higher_is_better}});
+    metrics.push_back({{"key", m.key}, {"label", m.label}, {"better", ToString(m.better)}});
   }
   j["metrics"] = metrics;
   const SlurmSpec& s = plan.slurm;
@@ -215,7 +214,13 @@ Plan ReadPlan(const fs::path& dir) {
     p.spec_file = j.at("spec").get<std::string>();
     p.timeout_s = j.at("timeout_s");
     for (const Json& m : j.at("metrics")) {
-      p.metrics.push_back({m.at("key"), m.at("label"), m.at("higher_is_better")});
+      MetricSpec metric{m.at("key"), m.at("label")};
+      if (m.contains("better")) {
+        ParseBetter(m.at("better").get<std::string>(), &metric.better);
+      } else if (m.value("higher_is_better", false)) {  // plans written before "one" existed
+        metric.better = Better::kHigher;
+      }
+      p.metrics.push_back(metric);
     }
     const Json& s = j.at("slurm");
     p.slurm = {s.at("cpus_per_task"), s.at("mem"), s.at("time"), s.at("partition"),

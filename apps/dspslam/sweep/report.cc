@@ -39,9 +39,13 @@ MetricSummary Summarise(const MetricSpec& spec, std::vector<Sample> samples) {
             [](const Sample& a, const Sample& b) { return a.value < b.value; });
   m.median = m.n % 2 ? samples[m.n / 2].value
                      : 0.5 * (samples[m.n / 2 - 1].value + samples[m.n / 2].value);
-  const Sample& worst = spec.higher_is_better ? samples.front() : samples.back();
-  m.worst = worst.value;
-  m.worst_seed = worst.seed;
+  const Sample* worst = spec.better == Better::kHigher ? &samples.front() : &samples.back();
+  if (spec.better == Better::kOne) {
+    for (const Sample& s : samples)
+      if (std::fabs(s.value - 1.0) > std::fabs(worst->value - 1.0)) worst = &s;
+  }
+  m.worst = worst->value;
+  m.worst_seed = worst->seed;
   return m;
 }
 
@@ -69,7 +73,7 @@ Json SummaryJson(const MetricSummary& m) {
           {"median", m.median},
           {"worst", m.worst},
           {"worst_seed", m.worst_seed},
-          {"better", m.spec.higher_is_better ? "higher" : "lower"}};
+          {"better", ToString(m.spec.better)}};
 }
 
 std::string CsvField(const std::string& s) {
@@ -137,7 +141,7 @@ SweepReport MakeReport(const Plan& plan) {
           Summarise(m, it == samples[g].end() ? std::vector<Sample>{} : it->second));
     }
     for (const auto& [k, v] : samples[g]) {
-      MetricSpec spec{k, "", false};
+      MetricSpec spec{k, ""};
       for (const MetricSpec& m : plan.metrics) {
         if (m.key == k) spec = m;
       }
@@ -151,7 +155,8 @@ std::string FormatMarkdown(const SweepReport& r) {
   std::ostringstream o;
   o << "| input | variant | ok | run (s) |";
   for (const MetricSpec& m : r.columns) {
-    o << " " << Label(m) << " " << (m.higher_is_better ? "↑" : "↓") << " |";
+    o << " " << Label(m) << " "
+      << (m.better == Better::kHigher ? "↑" : (m.better == Better::kOne ? "→1" : "↓")) << " |";
   }
   o << "\n|---|---|---|---|";
   for (std::size_t i = 0; i < r.columns.size(); ++i) o << "---|";
@@ -170,7 +175,7 @@ std::string FormatMarkdown(const SweepReport& r) {
     o << "\n";
   }
   o << "\nEach metric: mean ± std (median; worst @seed) over the cells that succeeded; "
-       "↑ higher is better, ↓ lower is better.\n";
+       "↑ higher is better, ↓ lower is better, →1 closest to 1 is better.\n";
   bool any_error = false;
   for (const GroupSummary& g : r.groups) {
     for (const std::string& e : g.errors) {

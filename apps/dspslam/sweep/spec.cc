@@ -277,10 +277,10 @@ MetricSpec Metric(const SpecReader& r, const YAML::Node& node) {
     if (node["label"]) m.label = r.String(node["label"], "metrics.label");
     if (node["better"]) {
       const std::string b = r.String(node["better"], "metrics.better");
-      if (b != "higher" && b != "lower") {
-        r.Fail(node["better"], "metrics.better", "got '" + b + "', expected higher or lower");
+      if (!ParseBetter(b, &m.better)) {
+        r.Fail(node["better"], "metrics.better",
+               "got '" + b + "', expected higher, lower or one (closest to 1)");
       }
-      m.higher_is_better = b == "higher";
       return m;
     }
   }
@@ -288,7 +288,7 @@ MetricSpec Metric(const SpecReader& r, const YAML::Node& node) {
   for (const MetricSpec& d : DefaultMetrics()) {
     if (d.key == m.key) {
       if (m.label.empty()) m.label = d.label;
-      m.higher_is_better = d.higher_is_better;
+      m.better = d.better;
     }
   }
   return m;
@@ -311,15 +311,29 @@ std::vector<T> List(const SpecReader& r, const YAML::Node& node, const std::stri
 
 }  // namespace
 
+std::string ToString(Better b) {
+  return b == Better::kHigher ? "higher" : (b == Better::kOne ? "one" : "lower");
+}
+
+bool ParseBetter(const std::string& text, Better* b) {
+  for (Better c : {Better::kLower, Better::kHigher, Better::kOne}) {
+    if (text == ToString(c)) {
+      *b = c;
+      return true;
+    }
+  }
+  return false;
+}
+
 std::vector<MetricSpec> DefaultMetrics() {
-  return {{"traj.ate.translation_m.rmse", "ATE (m)", false},
-          {"traj.kitti_drift.t_rel_percent", "t_rel (%)", false},
-          {"run.tracked_fraction", "tracked", true},
-          {"objects.overall.recall", "recall", true},
-          {"objects.overall.duplicates", "duplicates", false},
-          {"objects.overall.position_error_m.median", "pos. median (m)", false},
-          {"objects.overall.chamfer_percent.median", "Chamfer median (%)", false},
-          {"run.fps", "frames/s", true}};
+  return {{"traj.ate.translation_m.rmse", "ATE (m)", Better::kLower},
+          {"traj.kitti_drift.t_rel_percent", "t_rel (%)", Better::kLower},
+          {"run.tracked_fraction", "tracked", Better::kHigher},
+          {"objects.overall.recall", "recall", Better::kHigher},
+          {"objects.overall.duplicates", "duplicates", Better::kLower},
+          {"objects.overall.position_error_m.median", "pos. median (m)", Better::kLower},
+          {"objects.overall.chamfer_percent.median", "Chamfer median (%)", Better::kLower},
+          {"run.fps", "frames/s", Better::kHigher}};
 }
 
 SweepSpec ParseSweepSpec(const std::string& text, const fs::path& file) {

@@ -39,11 +39,17 @@ struct VariantSpec {
 };
 
 /// A column of the report: a metric key of the cells' results and which way is better.
+enum class Better { kLower, kHigher, kOne };  ///< kOne: closest to 1 (ratios)
+
 struct MetricSpec {
   std::string key;    ///< e.g. traj.ate_trans.rmse (docs/sweep.md lists the keys)
   std::string label;  ///< column title; the key when empty
-  bool higher_is_better = false;
+  Better better = Better::kLower;
 };
+
+/// "lower", "higher", "one"; ParseBetter returns false for other text.
+std::string ToString(Better b);
+bool ParseBetter(const std::string& text, Better* b);
 
 /// Resources of one Slurm array task.
 struct SlurmSpec {

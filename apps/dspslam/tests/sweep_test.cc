@@ -77,8 +77,8 @@ TEST(SweepSpec, ReadsEveryPart) {
   EXPECT_EQ(s.evaluations[1].args, (std::vector<std::string>{"--radius", "3"}));
   ASSERT_EQ(s.metrics.size(), 2u);
   EXPECT_EQ(s.metrics[0].label, "ATE (m)");  // the default metric's label and direction
-  EXPECT_FALSE(s.metrics[0].higher_is_better);
-  EXPECT_TRUE(s.metrics[1].higher_is_better);
+  EXPECT_EQ(s.metrics[0].better, Better::kLower);
+  EXPECT_EQ(s.metrics[1].better, Better::kHigher);
   EXPECT_EQ(s.timeout_s, 600);
   EXPECT_EQ(s.slurm.cpus_per_task, 1);
   EXPECT_EQ(s.slurm.mem, "2G");
@@ -115,7 +115,7 @@ TEST(SweepSpec, MistakesNameFileLineAndKey) {
               HasSubstr("/specs/s.yaml:2: run: expected a list"));
   EXPECT_THAT(ErrorOf("inputs: [{name: a, sim: tiny}\n"), HasSubstr("not valid YAML"));
   EXPECT_THAT(ErrorOf("inputs: [{name: a, sim: tiny}]\nmetrics: [{key: x, better: up}]"),
-              HasSubstr("expected higher or lower"));
+              HasSubstr("expected higher, lower or one"));
   // Settings keys are checked when the spec is read, not in every cell.
   EXPECT_THAT(ErrorOf("inputs: [{name: a, sim: tiny}]\n"
                       "variants:\n  - name: v\n    settings: {ORBextractor.nFeaturez: 10}\n"),
@@ -166,7 +166,8 @@ TEST(SweepPlan, OneCellPerInputVariantSeedWithConcreteCommands) {
     EXPECT_EQ(back.cells[i].steps.size(), p2.cells[i].steps.size());
     EXPECT_EQ(back.cells[i].sequence.argv, p2.cells[i].sequence.argv);
   }
-  EXPECT_EQ(back.metrics.size(), 2u);
+  ASSERT_EQ(back.metrics.size(), 2u);
+  EXPECT_EQ(back.metrics[1].better, Better::kHigher);
   EXPECT_EQ(back.slurm.time, "00:20:00");
 }
 
@@ -211,7 +212,8 @@ struct HandMadeSweep {
     const SweepSpec spec = ParseSweepSpec(
         "inputs: [{name: a, sim: tiny, seeds: {first: 1, count: 5}}]\n"
         "variants: [{name: v1}, {name: v2}]\n"
-        "metrics: [{key: err, better: lower}, {key: recall, better: higher}, {key: absent}]\n",
+        "metrics: [{key: err, better: lower}, {key: recall, better: higher}, {key: absent},\n"
+        "          {key: ratio, better: one}]\n",
         "/specs/h.yaml");
     plan = MakePlan(spec, tmp.path(), "/bin/dspslam");
   }
@@ -229,8 +231,11 @@ struct HandMadeSweep {
 TEST(SweepReport, StatisticsAgainstHandWorkedNumbers) {
   HandMadeSweep h;
   // v1 (cells 0-4, seeds 1-5): err 1, 2, 3, 4, 10; recall 0.9, 0.8, 1, 0.5, 0.7.
+  // ratio 0.95, 1.2, 1.0, 0.7, 1.1.
   const double err[] = {1, 2, 3, 4, 10}, recall[] = {0.9, 0.8, 1.0, 0.5, 0.7};
-  for (int i = 0; i < 5; ++i) h.Write(i, true, {{"err", err[i]}, {"recall", recall[i]}});
+  const double ratio[] = {0.95, 1.2, 1.0, 0.7, 1.1};
+  for (int i = 0; i < 5; ++i)
+    h.Write(i, true, {{"err", err[i]}, {"recall", recall[i]}, {"ratio", ratio[i]}});
   // v2: seed 1 ok, seed 2 failed, seed 3 from an older spec (another fingerprint), 4-5 not run.
   h.Write(5, true, {{"err", 7}});
   h.Write(6, false, {});
@@ -258,6 +263,8 @@ TEST(SweepReport, StatisticsAgainstHandWorkedNumbers) {
   EXPECT_DOUBLE_EQ(rec.worst, 0.5);  // higher is better: the worst is the smallest
   EXPECT_EQ(rec.worst_seed, 4u);
   EXPECT_EQ(g1.metrics[2].n, 0);
+  EXPECT_DOUBLE_EQ(g1.metrics[3].worst, 0.7);  // closest to 1 is better: the furthest from 1
+  EXPECT_EQ(g1.metrics[3].worst_seed, 4u);
 
   const GroupSummary& g2 = r.groups[1];
   EXPECT_EQ(g2.ok, 1);
