@@ -407,6 +407,14 @@ std::vector<SimObject> PlaceObjects(const World& world, const Route& route, doub
       const Vector2d start = side.At(a_start, city.lane_offset);
       const Vector2d mid = start + dir * 0.5 * dist;
       const Footprint swept{mid, Vector2d(0.5 * dist + half_l + 0.3, 0.5 * c.dims.y() + 0.3), yaw};
+      // A route that comes back along this street the other way drives in this lane: the car
+      // (at rest in the lane before and after its drive) must keep clear of the ego then too.
+      SimObject probe;
+      probe.motion = m;
+      probe.motion.start = Vector3d(start.x(), start.y(), 0.5 * c.dims.z());
+      probe.T_world_obj =
+          SE3(Eigen::AngleAxisd(yaw, Vector3d::UnitZ()).toRotationMatrix(), probe.motion.start);
+      if (!ClearOfEgo(route, duration, probe, c.dims)) continue;
       placer.Place(c, start, yaw, 0.0, "driving", 0.15, &m, &swept);
     }
     for (int k = 0; k < options.moving_pedestrians; ++k) {

@@ -31,7 +31,7 @@ camera::CameraOptions Pinhole(int w, int h, double f, double fps) {
 }  // namespace
 
 std::vector<std::string> PresetNames() {
-  return {"tiny", "demo", "fisheye", "loop", "stress", "queue"};
+  return {"tiny", "demo", "fisheye", "loop", "stress", "queue", "city"};
 }
 
 std::string PresetDescription(std::string_view name) {
@@ -45,6 +45,9 @@ std::string PresetDescription(std::string_view name) {
   if (name == "queue")
     return "1242x375 pinhole at 10 Hz + LiDAR, 15 s creeping in two lanes of slow traffic "
            "(the real KITTI clip's situation)";
+  if (name == "city")
+    return "1242x375 pinhole at 10 Hz + LiDAR, a 2.1-2.7 km drive with two loops, revisits in both "
+           "directions, stops and traffic (JPEG images, compact scans)";
   return "";
 }
 
@@ -141,6 +144,35 @@ SimOptions MakePreset(std::string_view name, uint64_t seed) {
     o.objects.queue_left = 6;
     o.objects.queue_gap_m = 2.5;
     o.objects.queue_lead_s = 0.8;
+    Realistic(&o.detector, 1.0);
+    return o;
+  }
+  if (name == "city") {
+    // Two loops around neighbouring blocks, the first counter-clockwise and the second clockwise,
+    // so the streets they share are driven in both directions; then back past the start and
+    // round once more. 25 blocks of 85-110 m.
+    o.duration_s = 0.0;
+    o.city.streets_x = 5;
+    o.city.streets_y = 5;
+    o.city.block_min = 85.0;
+    o.city.block_max = 110.0;
+    o.route.nodes = {{0, 1}, {1, 1}, {3, 1}, {3, 3}, {1, 3}, {1, 1}, {2, 1}, {2, 3},
+                     {4, 3}, {4, 1}, {2, 1}, {0, 1}, {0, 3}, {2, 3}, {2, 2}};
+    o.route.start_fraction = 0.3;
+    o.route.stop_share = 0.4;
+    o.route.stop_dwell_s = 4.0;
+    o.camera.fps = 10.0;
+    // Fewer objects per metre and coarser meshes than demo: they are built in memory at the start
+    // and written as ground truth (9 cm cells: 0.4 MB per car).
+    o.objects.parking_density = 0.4;
+    o.objects.pedestrian_density = 0.03;
+    o.objects.max_objects = 1500;
+    o.objects.mesh_cell = 0.09;
+    o.objects.oncoming = 1;
+    o.objects.cross_traffic = 1;
+    o.objects.crossing_pedestrians = 1;
+    o.output.jpeg_quality = 90;
+    o.output.compact_scans = true;
     Realistic(&o.detector, 1.0);
     return o;
   }

@@ -89,16 +89,22 @@ Route::Route(const World& world, const RouteOptions& options, uint64_t seed) : o
            "]: consecutive intersections must be different and share a street");
     }
     dirs.push_back(d.normalized());
-    // Leg description.
-    RouteLeg leg;
-    leg.axis = same_j ? 0 : 1;
-    leg.street = same_j ? nodes[k][1] : nodes[k][0];
-    const double a0 = leg.axis == 0 ? N[k].x() : N[k].y();
-    const double a1 = leg.axis == 0 ? N[k + 1].x() : N[k + 1].y();
-    leg.direction = a1 > a0 ? 1 : -1;
-    leg.segment_min = std::min(a0, a1);
-    leg.segment_max = std::max(a0, a1);
-    legs_.push_back(leg);
+    // One leg per block between the two intersections (a line may go straight through some).
+    const int di = (nodes[k + 1][0] > nodes[k][0]) - (nodes[k + 1][0] < nodes[k][0]);
+    const int dj = (nodes[k + 1][1] > nodes[k][1]) - (nodes[k + 1][1] < nodes[k][1]);
+    for (std::array<int, 2> a = nodes[k]; a != nodes[k + 1]; a = {a[0] + di, a[1] + dj}) {
+      const Vector2d pa = world.Intersection(a[0], a[1]);
+      const Vector2d pb = world.Intersection(a[0] + di, a[1] + dj);
+      RouteLeg leg;
+      leg.axis = same_j ? 0 : 1;
+      leg.street = same_j ? nodes[k][1] : nodes[k][0];
+      const double a0 = leg.axis == 0 ? pa.x() : pa.y();
+      const double a1 = leg.axis == 0 ? pb.x() : pb.y();
+      leg.direction = a1 > a0 ? 1 : -1;
+      leg.segment_min = std::min(a0, a1);
+      leg.segment_max = std::max(a0, a1);
+      legs_.push_back(leg);
+    }
   }
   for (size_t k = 0; k + 1 < dirs.size(); ++k) {
     if (dirs[k].dot(dirs[k + 1]) < -0.5)

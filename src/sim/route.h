@@ -72,7 +72,7 @@ geometry::SE3 BodyFromCamera(const RigOptions& rig);
 /// T_body_lidar: LiDAR axes x forward, y left, z up (before the mounting angles).
 geometry::SE3 BodyFromLidar(const RigOptions& rig);
 
-/// A straight stretch of the route along one street.
+/// A straight stretch of the route along one street, one block long.
 struct RouteLeg {
   int axis = 0;          ///< 0: street along x (index into street_y), 1: along y (street_x)
   int street = 0;        ///< index of the street

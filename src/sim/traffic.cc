@@ -318,6 +318,12 @@ class Traffic {
 
 }  // namespace
 
+bool ClearOfEgo(const Route& route, double duration, const SimObject& o,
+                const Eigen::Vector3d& dims) {
+  const Clearance clearance(route, duration);
+  return clearance.Clear(clearance.Track(o, dims));
+}
+
 void PlaceTraffic(const World& world, const Route& route, double duration,
                   const ObjectOptions& options, uint64_t seed, const std::vector<SimObject>& moving,
                   TrafficSink* sink) {

@@ -34,6 +34,11 @@ class TrafficSink {
                      const char* placement) = 0;
 };
 
+/// True when object `o` (box dimensions `dims`) never touches the ego vehicle driving `route`
+/// during the recording (checked every 0.1 s with a safety margin).
+bool ClearOfEgo(const Route& route, double duration, const SimObject& o,
+                const Eigen::Vector3d& dims);
+
 /// Adds the traffic of `options` (queue_*, oncoming, cross_traffic, crossing_pedestrians) for a
 /// recording of `duration` seconds of the ego's `route`. `moving` are the moving objects placed
 /// already; the traffic keeps clear of them.

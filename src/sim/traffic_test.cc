@@ -109,17 +109,31 @@ TEST(RouteStops, StopShareStopsAtThatShareOfTheIntersections) {
 
 TEST(Traffic, NeverTouchesTheEgoOrEachOtherAndStaysOnTheRoad) {
   std::map<std::string, int> kinds;
-  for (uint64_t seed : {1, 2, 3}) {
-    const SimOptions o = DemoWithTraffic(seed);
+  // Demo with every kind of traffic, and the whole city drive, whose streets are driven again
+  // the other way (in the lane of the first pass's oncoming traffic).
+  for (uint64_t seed : {1, 2, 3, 0}) {
+    SimOptions o = DemoWithTraffic(seed);
+    if (seed == 0) {
+      o = MakePreset("city", 1);
+      o.duration_s = Route(World(o.city, Hash(o.seed, 1)), o.route, Hash(o.seed, 2)).duration();
+    }
+    const double step = seed == 0 ? 0.1 : 0.05;
     const Scene s(o);
     std::vector<const SimObject*> moving;
+    std::vector<Footprint> still;
     for (const SimObject& obj : s.objects) {
-      if (!obj.motion.moving) continue;
+      if (!obj.motion.moving) {
+        still.push_back(Box(obj.T_world_obj, obj.dimensions()));
+        continue;
+      }
       moving.push_back(&obj);
       ++kinds[obj.placement];
     }
-    for (double t = 0.0; t <= o.duration_s; t += 0.05) {
+    for (double t = 0.0; t <= o.duration_s; t += step) {
       const Footprint ego = EgoBox(s.route, t);
+      for (const Footprint& f : still) {
+        ASSERT_FALSE(Overlap(f, ego)) << "seed " << seed << " t " << t << " a parked object";
+      }
       for (size_t a = 0; a < moving.size(); ++a) {
         const geometry::SE3 Ta = moving[a]->PoseAt(t);
         const Footprint fa = Box(Ta, moving[a]->dimensions());
