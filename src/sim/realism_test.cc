@@ -53,6 +53,8 @@ TEST(Realism, LevelsSetEveryImperfectionAndLevelZeroIsTheIdealWorld) {
       {"beam offset", [](const SimOptions& o) { return o.lidar.beam_elevation_error_deg; }},
       {"vignetting", [](const SimOptions& o) { return o.render.vignetting; }},
       {"rolling shutter", [](const SimOptions& o) { return o.render.rolling_shutter_s; }},
+      {"motion blur", [](const SimOptions& o) { return o.render.exposure_time_s; }},
+      {"mixed returns", [](const SimOptions& o) { return o.lidar.mixed_returns; }},
       {"auto exposure", [](const SimOptions& o) { return o.render.auto_exposure_step; }},
       {"fx fy", [](const SimOptions& o) { return o.errors.intrinsics_error; }},
       {"extrinsic rotation", [](const SimOptions& o) { return o.errors.extrinsic_rotation_deg; }},
@@ -272,6 +274,37 @@ TEST(Realism, RollingShutterShearsTheImageAwayFromTheMiddleRow) {
   middle /= 8;
   ends /= 16;
   EXPECT_GT(ends, 4 * middle + 0.5) << "rows read 30 ms before or after the middle move most";
+}
+
+// Mean absolute horizontal gradient over a column range of a grey image.
+double Sharpness(const cv::Mat& grey, int x0, int x1) {
+  double sum = 0;
+  int n = 0;
+  for (int y = 0; y < grey.rows; ++y) {
+    for (int x = std::max(x0, 1); x < x1; ++x) {
+      sum += std::abs(grey.at<uint8_t>(y, x) - grey.at<uint8_t>(y, x - 1));
+      ++n;
+    }
+  }
+  return sum / n;
+}
+
+TEST(Realism, MotionBlurSmearsTheSidesAndLeavesTheFocusOfExpansionSharp) {
+  const SimOptions sharp = NoiselessGrey();
+  SimOptions blurred = sharp;
+  blurred.render.exposure_time_s = 0.05;
+  Simulator a(sharp), b(blurred);
+  const int k = 4;  // driving straight: the image expands from the middle
+  const cv::Mat ia = a.RenderFrame(k).image, ib = b.RenderFrame(k).image;
+  const int w = ia.cols;
+  const double sides = (Sharpness(ib, 0, w / 6) + Sharpness(ib, w - w / 6, w)) /
+                       (Sharpness(ia, 0, w / 6) + Sharpness(ia, w - w / 6, w));
+  const double middle =
+      Sharpness(ib, w / 2 - w / 12, w / 2 + w / 12) / Sharpness(ia, w / 2 - w / 12, w / 2 + w / 12);
+  EXPECT_LT(sides, 0.85) << "the near sides move by several pixels in 50 ms";
+  EXPECT_GT(middle, sides + 0.1);
+  // Nothing is added or lost: the mean brightness stays.
+  EXPECT_NEAR(cv::mean(ib)[0], cv::mean(ia)[0], 1.0);
 }
 
 TEST(Realism, VignettingDarkensTheCornersByTheSetShare) {

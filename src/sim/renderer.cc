@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <functional>
 #include <thread>
 
 #include <opencv2/imgproc.hpp>
@@ -119,7 +120,9 @@ RenderedFrame Renderer::Render(const geometry::SE3& T_world_cam,
 void Renderer::Render(const geometry::SE3& T_world_cam,
                       const std::vector<geometry::SE3>& T_world_obj, uint64_t noise_key,
                       int threads, bool want_depth, RenderedFrame* frame) const {
-  Render(Exposure{T_world_cam, T_world_cam}, T_world_obj, noise_key, threads, want_depth, frame);
+  Exposure exposure;
+  exposure.T_world_cam_first_row = exposure.T_world_cam_last_row = T_world_cam;
+  Render(exposure, T_world_obj, noise_key, threads, want_depth, frame);
 }
 
 void Renderer::Render(const Exposure& exposure, const std::vector<geometry::SE3>& T_world_obj,
@@ -137,23 +140,37 @@ void Renderer::Render(const Exposure& exposure, const std::vector<geometry::SE3>
   RenderedFrame& out = *frame;
   out.image.create(h, w, options_.color ? CV_8UC3 : CV_8UC1);
   out.mask.create(h, w, CV_16UC1);
-  if (want_depth)
+  // Motion blur smears the noise-free image (the sensor integrates light, then adds its noise).
+  const bool blur = options_.exposure_time_s > 0;
+  if (want_depth || blur)
     out.depth.create(h, w, CV_32FC1);
   else
     out.depth.release();
   const int strips = (h + kTile - 1) / kTile;
-  std::atomic<int> next{0};
-  auto work = [&] {
-    for (int s = next++; s < strips; s = next++) {
-      RenderRows(s * kTile, std::min(h, (s + 1) * kTile), rows, exposure.rolling, exposure.gain,
-                 T_world_obj, noise_key, &out);
-    }
+  const auto parallel = [&](const std::function<void(int, int)>& rows_job) {
+    std::atomic<int> next{0};
+    auto work = [&] {
+      for (int s = next++; s < strips; s = next++)
+        rows_job(s * kTile, std::min(h, (s + 1) * kTile));
+    };
+    std::vector<std::thread> pool;
+    for (int i = 1; i < std::max(1, threads); ++i) pool.emplace_back(work);
+    work();
+    for (std::thread& t : pool) t.join();
   };
-  const int n = std::max(1, threads);
-  std::vector<std::thread> pool;
-  for (int i = 1; i < n; ++i) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
+  parallel([&](int y0, int y1) {
+    RenderRows(y0, y1, rows, exposure.rolling, exposure.gain, T_world_obj, noise_key, !blur, &out);
+  });
+  if (blur) {
+    const RenderedFrame sharp{out.image.clone(), out.mask, out.depth};
+    std::vector<geometry::SE3> T_obj_world;
+    for (const geometry::SE3& T : T_world_obj) T_obj_world.push_back(T.Inverse());
+    parallel([&](int y0, int y1) {
+      BlurRows(y0, y1, rows, exposure.rolling, exposure, T_obj_world, sharp, &out.image);
+      NoiseRows(y0, y1, noise_key, &out.image);
+    });
+    if (!want_depth) out.depth.release();
+  }
   if (options_.blur_sigma > 0.0) {
     cv::GaussianBlur(out.image, out.image, cv::Size(0, 0), options_.blur_sigma, options_.blur_sigma,
                      cv::BORDER_REFLECT);
@@ -162,7 +179,7 @@ void Renderer::Render(const Exposure& exposure, const std::vector<geometry::SE3>
 
 void Renderer::RenderRows(int y0, int y1, const std::vector<RowPose>& rows, bool rolling,
                           float gain, const std::vector<geometry::SE3>& T_world_obj,
-                          uint64_t noise_key, RenderedFrame* out) const {
+                          uint64_t noise_key, bool add_noise, RenderedFrame* out) const {
   const int w = camera_->width();
   const int h = camera_->height();
   auto row_pose = [&](int y) -> const RowPose& { return rows[rolling ? y : 0]; };
@@ -260,7 +277,7 @@ void Renderer::RenderRows(int y0, int y1, const std::vector<RowPose>& rows, bool
         col *= exposure * edge_fade_[static_cast<size_t>(y) * w + x];
       }
       float noise = 0.f;
-      if ((sigma > 0.f || shot > 0.f) && valid[k]) {
+      if (add_noise && (sigma > 0.f || shot > 0.f) && valid[k]) {
         // Read noise plus shot noise, whose variance grows with the signal (photon counting).
         const float v = Clamp01(0.299f * col.x() + 0.587f * col.y() + 0.114f * col.z());
         noise = (shot > 0.f ? std::sqrt(sigma * sigma + shot * v) : sigma) *
@@ -281,6 +298,94 @@ void Renderer::RenderRows(int y0, int y1, const std::vector<RowPose>& rows, bool
       }
       out->mask.ptr<uint16_t>(y)[x] = id;
       if (!out->depth.empty()) out->depth.ptr<float>(y)[x] = depth;
+    }
+  }
+}
+
+void Renderer::BlurRows(int y0, int y1, const std::vector<RowPose>& rows, bool rolling,
+                        const Exposure& exposure, const std::vector<geometry::SE3>& T_obj_world,
+                        const RenderedFrame& in, cv::Mat* out) const {
+  using geometry::SE3;
+  using geometry::Vec3;
+  const int w = camera_->width(), h = camera_->height();
+  const int channels = in.image.channels();
+  for (int y = y0; y < y1; ++y) {
+    const RowPose& rp = rows[rolling ? y : 0];
+    const SE3 T_world_row(rp.R.cast<double>(), rp.c.cast<double>());
+    const SE3 T_open_world = (T_world_row * exposure.T_mid_open).Inverse();
+    const SE3 T_close_world = (T_world_row * exposure.T_mid_close).Inverse();
+    for (int x = 0; x < w; ++x) {
+      const size_t i = static_cast<size_t>(y) * w + x;
+      const Vector3f& bf = bearings_[i];
+      if (bf.isZero()) continue;  // outside the lens: stays black
+      const Vec3 b = bf.cast<double>();
+      const float depth = in.depth.ptr<float>(y)[x];
+      Vec3 x_open, x_close;
+      if (depth == 0.f) {  // sky: only the rotation moves it
+        const Vec3 d = T_world_row.rotation() * b * 1e4;
+        x_open = T_open_world.rotation() * d;
+        x_close = T_close_world.rotation() * d;
+      } else if (std::abs(b.z()) > 1e-3) {
+        const Vec3 p = T_world_row * (b * (depth / b.z()));
+        Vec3 p_open = p, p_close = p;
+        const uint16_t id = in.mask.ptr<uint16_t>(y)[x];
+        if (id > 0) {  // ids are 1..N in object order
+          const Vec3 p_obj = T_obj_world[id - 1] * p;
+          p_open = exposure.T_world_obj_open[id - 1] * p_obj;
+          p_close = exposure.T_world_obj_close[id - 1] * p_obj;
+        }
+        x_open = T_open_world * p_open;
+        x_close = T_close_world * p_close;
+      } else {
+        continue;
+      }
+      const auto u_open = camera_->Project(x_open), u_close = camera_->Project(x_close);
+      if (!u_open || !u_close) continue;
+      const Eigen::Vector2d flow = *u_close - *u_open;
+      const double len = flow.norm();
+      if (len < 0.25) continue;
+      const int n = std::min(16, static_cast<int>(std::ceil(1.5 * len)) + 1);
+      float acc[3] = {0.f, 0.f, 0.f};
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Vector2d q = Eigen::Vector2d(x, y) + (k / (n - 1.0) - 0.5) * flow;
+        const double qx = std::clamp(q.x(), 0.0, w - 1.0), qy = std::clamp(q.y(), 0.0, h - 1.0);
+        const int ix = std::min(static_cast<int>(qx), w - 2),
+                  iy = std::min(static_cast<int>(qy), h - 2);
+        const float fx = static_cast<float>(qx - ix), fy = static_cast<float>(qy - iy);
+        const uint8_t* r0 = in.image.ptr<uint8_t>(iy) + channels * ix;
+        const uint8_t* r1 = in.image.ptr<uint8_t>(iy + 1) + channels * ix;
+        for (int c = 0; c < channels; ++c) {
+          acc[c] += (1 - fy) * ((1 - fx) * r0[c] + fx * r0[channels + c]) +
+                    fy * ((1 - fx) * r1[c] + fx * r1[channels + c]);
+        }
+      }
+      uint8_t* px = out->ptr<uint8_t>(y) + channels * x;
+      for (int c = 0; c < channels; ++c) px[c] = static_cast<uint8_t>(acc[c] / n + 0.5f);
+    }
+  }
+}
+
+void Renderer::NoiseRows(int y0, int y1, uint64_t noise_key, cv::Mat* image) const {
+  const int w = camera_->width();
+  const float sigma = static_cast<float>(options_.noise_sigma);
+  const float shot =
+      options_.full_well > 0 ? static_cast<float>(255.0 * 255.0 / options_.full_well) : 0.f;
+  if (sigma <= 0.f && shot <= 0.f) return;
+  const int channels = image->channels();
+  for (int y = y0; y < y1; ++y) {
+    for (int x = 0; x < w; ++x) {
+      if (bearings_[static_cast<size_t>(y) * w + x].isZero()) continue;
+      uint8_t* px = image->ptr<uint8_t>(y) + channels * x;
+      // The same noise as RenderRows adds without motion blur (luminance of the pixel).
+      const float v = channels == 3 ? (0.299f * px[2] + 0.587f * px[1] + 0.114f * px[0]) / 255.f
+                                    : px[0] / 255.f;
+      const float noise = (shot > 0.f ? std::sqrt(sigma * sigma + shot * v) : sigma) *
+                          HashNormalFast(Mix64(noise_key ^ (static_cast<uint64_t>(y) << 32 |
+                                                            static_cast<uint64_t>(x))));
+      for (int c = 0; c < channels; ++c) {
+        const float q = px[c] + noise + 0.5f;
+        px[c] = static_cast<uint8_t>(q < 0.f ? 0.f : (q > 255.f ? 255.f : q));
+      }
     }
   }
 }

@@ -39,6 +39,7 @@ struct RenderOptions {
   double rolling_shutter_s = 0;   ///< readout time from the first to the last row, s (0: global)
   double auto_exposure_step = 0;  ///< relative gain change of one auto-exposure step (0: off)
   double auto_exposure_period_s = 2;  ///< mean time between auto-exposure steps, s
+  double exposure_time_s = 0;         ///< shutter open time: motion blur over it (0: instantaneous)
 };
 
 /// How one frame is exposed. A global shutter has one camera pose; a rolling shutter reads the
@@ -50,6 +51,11 @@ struct Exposure {
   geometry::SE3 T_world_cam_last_row;
   bool rolling = false;  ///< false: every row at the first row's pose, objects at time 0
   float gain = 1.f;
+  /// Motion blur (with RenderOptions::exposure_time_s): the camera's motion from the middle of
+  /// the exposure to the shutter opening and closing (T_mid_open = T_world_cam(mid)⁻¹
+  /// T_world_cam(open), the same for every row), and the objects' poses then.
+  geometry::SE3 T_mid_open, T_mid_close;
+  std::vector<geometry::SE3> T_world_obj_open, T_world_obj_close;
 };
 
 /// A hit turned into what shading needs.
@@ -99,8 +105,16 @@ class Renderer {
     Eigen::Vector3f c;
   };
   void RenderRows(int y0, int y1, const std::vector<RowPose>& rows, bool rolling, float gain,
-                  const std::vector<geometry::SE3>& T_world_obj, uint64_t noise_key,
+                  const std::vector<geometry::SE3>& T_world_obj, uint64_t noise_key, bool add_noise,
                   RenderedFrame* out) const;
+  /// Smears each pixel along the path its scene point takes across the image while the shutter
+  /// is open (from the depth and the mask: static world, objects with their own motion, the
+  /// sky at infinity), rows y0..y1 of `in` into `out`.
+  void BlurRows(int y0, int y1, const std::vector<RowPose>& rows, bool rolling,
+                const Exposure& exposure, const std::vector<geometry::SE3>& T_world_obj,
+                const RenderedFrame& in, cv::Mat* out) const;
+  /// Read and shot noise on a rendered 8-bit image (after the motion blur), rows y0..y1.
+  void NoiseRows(int y0, int y1, uint64_t noise_key, cv::Mat* image) const;
 
   std::shared_ptr<const camera::CameraModel> camera_;
   RenderOptions options_;

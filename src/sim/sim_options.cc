@@ -147,6 +147,8 @@ std::vector<SimOptionInfo> BuildTable() {
       DSP_NUM("render.vignetting", render.vignetting, 0, 0.95, "brightness lost in the corners"),
       DSP_NUM("render.rolling_shutter_s", render.rolling_shutter_s, 0, 0.2,
               "row readout, first to last, s (0: global)"),
+      DSP_NUM("render.exposure_time_s", render.exposure_time_s, 0, 0.1,
+              "shutter open time: motion blur, s (0: none)"),
       DSP_NUM("render.auto_exposure_step", render.auto_exposure_step, 0, 1,
               "gain change per step (0: off)"),
       DSP_NUM("render.auto_exposure_period_s", render.auto_exposure_period_s, 0.1, 1000,
@@ -406,24 +408,24 @@ void ApplyRealism(SimOptions* o, int level) {
   // Level 0: the presets' ideal world. The figures of levels 1 and 2 and their sources are in
   // docs/simulator.md ("Realism").
   struct Level {
-    double range_noise, per_100m, incidence, beam_deg, dark_range, dropout;
-    double read_noise, full_well, vignetting, rolling, ae_step, ae_period;
+    double range_noise, per_100m, incidence, beam_deg, dark_range, dropout, mixed;
+    double read_noise, full_well, vignetting, rolling, ae_step, ae_period, shutter;
     double fxy, pp, k1, rot_deg, trans_m, time_offset, jitter, drop;
   };
   // One level per row, grouped as the comment below says.
   // clang-format off
   static constexpr Level kLevels[3] = {
-      // range σ, +/100 m, incidence, beam offset °, 10 % range, dropout,
-      // read σ, full well, vignetting, readout s, AE step, AE period,
+      // range σ, +/100 m, incidence, beam offset °, 10 % range, dropout, mixed returns,
+      // read σ, full well, vignetting, readout s, AE step, AE period, exposure s,
       // fx fy, cx cy px, k1, extrinsic °, m, LiDAR offset s, jitter s, frame drop
-      {0.02, 0.0, 0.0, 0.0, 0.0, 0.02,
-       1.5, 0.0, 0.0, 0.0, 0.0, 2.0,
+      {0.02, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0,
+       1.5, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0,
        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-      {0.02, 0.03, 0.01, 0.03, 40.0, 0.01,
-       1.0, 32700.0, 0.3, 0.015, 0.05, 3.0,
+      {0.02, 0.03, 0.01, 0.03, 40.0, 0.01, 0.25,
+       1.0, 32700.0, 0.3, 0.015, 0.05, 3.0, 0.002,
        0.0005, 0.5, 0.003, 0.2, 0.015, 0.0105, 0.0002, 0.0002},
-      {0.03, 0.05, 0.03, 0.15, 25.0, 0.03,
-       2.4, 6000.0, 0.5, 0.033, 0.15, 1.0,
+      {0.03, 0.05, 0.03, 0.15, 25.0, 0.03, 0.5,
+       2.4, 6000.0, 0.5, 0.033, 0.15, 1.0, 0.010,
        0.015, 7.0, 0.02, 0.8, 0.06, 0.02, 0.005, 0.01}};
   // clang-format on
   const Level& v = kLevels[level];
@@ -435,6 +437,7 @@ void ApplyRealism(SimOptions* o, int level) {
   l.beam_elevation_error_deg = l.beam_azimuth_error_deg = v.beam_deg;
   l.dark_range_m = v.dark_range;
   l.dropout = v.dropout;
+  l.mixed_returns = v.mixed;
   RenderOptions& r = o->render;
   r.noise_sigma = v.read_noise;
   r.full_well = v.full_well;
@@ -442,6 +445,7 @@ void ApplyRealism(SimOptions* o, int level) {
   r.rolling_shutter_s = v.rolling;
   r.auto_exposure_step = v.ae_step;
   r.auto_exposure_period_s = v.ae_period;
+  r.exposure_time_s = v.shutter;
   RigErrorOptions& e = o->errors;
   e.intrinsics_error = v.fxy;
   e.principal_point_error_px = v.pp;

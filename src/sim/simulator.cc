@@ -250,7 +250,8 @@ RenderedFrame Simulator::RenderFrame(int index, bool want_depth) {
 void Simulator::RenderFrame(int index, bool want_depth, RenderedFrame* out) {
   const double t = frame_times_.at(index);
   const std::vector<geometry::SE3> poses = ObjectPoses(t);
-  Exposure exposure{CameraPose(t), CameraPose(t)};
+  Exposure exposure;
+  exposure.T_world_cam_first_row = exposure.T_world_cam_last_row = CameraPose(t);
   exposure.gain = frame_gains_.at(index);
   const double readout = options_.render.rolling_shutter_s;
   if (readout > 0) {
@@ -261,6 +262,13 @@ void Simulator::RenderFrame(int index, bool want_depth, RenderedFrame* out) {
     scene_->SetPoses(ObjectPoses(t - 0.5 * readout), ObjectPoses(t + 0.5 * readout));
   } else {
     scene_->SetPoses(poses);
+  }
+  if (const double e = options_.render.exposure_time_s; e > 0) {
+    const geometry::SE3 T_cam_world_mid = CameraPose(t).Inverse();
+    exposure.T_mid_open = T_cam_world_mid * CameraPose(t - 0.5 * e);
+    exposure.T_mid_close = T_cam_world_mid * CameraPose(t + 0.5 * e);
+    exposure.T_world_obj_open = ObjectPoses(t - 0.5 * e);
+    exposure.T_world_obj_close = ObjectPoses(t + 0.5 * e);
   }
   renderer_->Render(exposure, poses, Hash(options_.seed, 0xf7a3e, static_cast<uint64_t>(index)),
                     threads_, want_depth, out);
