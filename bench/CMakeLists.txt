@@ -23,6 +23,12 @@ target_link_libraries(bench_sim PRIVATE dspslam_sim opencv_features2d)
 add_executable(bench_lidar bench_lidar.cc)
 target_link_libraries(bench_lidar PRIVATE dspslam_lidar dspslam_io opencv_features2d opencv_imgproc)
 
+# Keypoints, LiDAR-depth share and the share of depth keypoints on vehicles, real against
+# simulated (a plain program); see README.md.
+add_executable(bench_depth_share bench_depth_share.cc)
+target_link_libraries(bench_depth_share PRIVATE dspslam_detect dspslam_lidar dspslam_io
+  opencv_features2d opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+
 # Features: ORB extraction (Extract vs cv::ORB::detectAndCompute) and spatial spread (a plain
 # program); see README.md.
 add_executable(bench_features bench_features.cc)

@@ -44,6 +44,15 @@ inputs:
     sim: demo
     seeds: {first: 101, count: 5}
     sim_set: {errors.lidar_time_offset_s: 0.0105}
+  # Added to the levels later (motion blur, mixed LiDAR returns at depth edges), each alone.
+  - name: motion-blur
+    sim: demo
+    seeds: {first: 101, count: 5}
+    sim_set: {render.exposure_time_s: 0.002}
+  - name: mixed-returns
+    sim: demo
+    seeds: {first: 101, count: 5}
+    sim_set: {lidar.mixed_returns: 0.25}
 evaluations: [traj]
 metrics:
   - traj.ate.translation_m.rmse

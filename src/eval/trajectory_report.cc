@@ -171,7 +171,10 @@ Json ToJson(const TrajectoryReport& report) {
       {"matrix", MatrixJson(S.Matrix())}};
 
   j["ate"] = {{"translation_m", StatsJson(report.ate.translation_m)},
-              {"rotation_deg", StatsJson(report.ate.rotation_deg)}};
+              {"rotation_deg", StatsJson(report.ate.rotation_deg)},
+              {"rmse_percent_of_path",
+               number_if(report.gt_length_m > 0,
+                         100.0 * report.ate.translation_m.rmse / report.gt_length_m)}};
   const bool by_distance = report.rpe.options.delta_m > 0;
   j["rpe"] = {{"delta_unit", by_distance ? "m" : "frames"},
               {"delta", by_distance ? Json(report.rpe.options.delta_m)
