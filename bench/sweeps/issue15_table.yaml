@@ -1,7 +1,7 @@
 # The honest simulator's table (issue 15): SLAM with and without objects on demo, fisheye, loop,
 # queue and city at realism 0, 1 and 2, seeds 101-105 (no threshold was tuned on them), offline
-# mode. Cheap presets first, so a sweep stopped early has whole rows. bench/README.md "Sweep: every
-# preset at every realism level":
+# mode. Cheap presets first (and the city before the fisheye), so a sweep stopped early has
+# whole rows. bench/README.md "Sweep: every preset at every realism level":
 #   dspslam sweep bench/sweeps/issue15_table.yaml --out out/sweep-issue15 --jobs 2
 name: issue15-table
 inputs:
@@ -14,12 +14,12 @@ inputs:
   - {name: loop-r0, sim: loop, seeds: {first: 101, count: 5}}
   - {name: loop-r1, sim: loop, seeds: {first: 101, count: 5}, sim_args: [--realism, "1"]}
   - {name: loop-r2, sim: loop, seeds: {first: 101, count: 5}, sim_args: [--realism, "2"]}
-  - {name: fisheye-r0, sim: fisheye, seeds: {first: 101, count: 5}}
-  - {name: fisheye-r1, sim: fisheye, seeds: {first: 101, count: 5}, sim_args: [--realism, "1"]}
-  - {name: fisheye-r2, sim: fisheye, seeds: {first: 101, count: 5}, sim_args: [--realism, "2"]}
   - {name: city-r0, sim: city, seeds: {first: 101, count: 5}}
   - {name: city-r1, sim: city, seeds: {first: 101, count: 5}, sim_args: [--realism, "1"]}
   - {name: city-r2, sim: city, seeds: {first: 101, count: 5}, sim_args: [--realism, "2"]}
+  - {name: fisheye-r0, sim: fisheye, seeds: {first: 101, count: 5}}
+  - {name: fisheye-r1, sim: fisheye, seeds: {first: 101, count: 5}, sim_args: [--realism, "1"]}
+  - {name: fisheye-r2, sim: fisheye, seeds: {first: 101, count: 5}, sim_args: [--realism, "2"]}
 variants:
   - name: slam
     evaluations: [traj]
