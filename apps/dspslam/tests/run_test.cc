@@ -171,6 +171,29 @@ TEST(RunSequence, FisheyePresetStartIsAccurateAndDeterministic) {
   }
 }
 
+// The real KITTI clip's failure mode, simulated (docs/simulator.md, the queue preset): creeping in
+// slow traffic, the path comes out short when the vehicles moving with the ego anchor tracking,
+// and not when the simulated detections' masks keep their keypoints out. Sync mode (the real
+// clip's figure), 8 s like the real clip; seed 1 (not one of the reporting seeds).
+TEST(RunSequence, QueueComesOutShortWithoutMovableMasksOnly) {
+  const std::filesystem::path root = SimSequence("queue", 8.0, 1);
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+  const io::Trajectory& gt = *seq->info().groundtruth;
+  const auto ratio = [&](bool masks) {
+    runner::RunOptions options;
+    options.system.mode = system::RunMode::kSync;
+    if (masks) options.movable_masks_dir = root / "detections" / "2d";
+    const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
+    const eval::TrajectoryReport r = eval::EvaluateTrajectory(gt, runner::TrackedTrajectory(out));
+    return r.est_displacement_m / r.gt_displacement_m;
+  };
+  const double with_masks = ratio(true), without = ratio(false);
+  std::printf("queue 8 s: start-to-end ratio %.4f with masks, %.4f without\n", with_masks, without);
+  EXPECT_NEAR(with_masks, 1.0, 0.03);
+  EXPECT_LT(without, 0.95);
+  EXPECT_LT(without, with_masks - 0.1);
+}
+
 TEST(RunSequence, WritesOutputs) {
   const runner::RunOutput out = RunTiny(system::RunMode::kSync);
   testing::TempDir dir;
