@@ -35,35 +35,10 @@ struct Header {
 #pragma pack(pop)
 static_assert(sizeof(Header) == 44);
 
-float Field(const lidar::LidarPoint& p, int f) {
-  switch (f) {
-    case 0:
-      return p.x;
-    case 1:
-      return p.y;
-    case 2:
-      return p.z;
-    case 3:
-      return p.intensity;
-    default:
-      return p.time_offset;
-  }
-}
-
-float& Field(lidar::LidarPoint& p, int f) {
-  switch (f) {
-    case 0:
-      return p.x;
-    case 1:
-      return p.y;
-    case 2:
-      return p.z;
-    case 3:
-      return p.intensity;
-    default:
-      return p.time_offset;
-  }
-}
+// The fields in file order.
+constexpr float lidar::LidarPoint::*kFieldMembers[kFields] = {
+    &lidar::LidarPoint::x, &lidar::LidarPoint::y, &lidar::LidarPoint::z,
+    &lidar::LidarPoint::intensity, &lidar::LidarPoint::time_offset};
 
 double Step(const Header& h, int f) {
   return f < 3 ? h.xyz_step : (f == 3 ? h.intensity_step : h.time_step);
@@ -127,7 +102,7 @@ void WriteLidarPcz(const fs::path& path, const std::vector<lidar::LidarPoint>& p
     uint32_t prev = 0;
     uint8_t* plane = planes.data() + static_cast<size_t>(f) * 4 * n;
     for (size_t i = 0; i < n; ++i) {
-      const double v = Field(points[i], f);
+      const double v = points[i].*kFieldMembers[f];
       const double q = std::round(v / step);
       if (!(std::abs(q) < 2147483648.0)) {
         throw std::invalid_argument("WriteLidarPcz: point " + std::to_string(i) + " " +
@@ -196,7 +171,7 @@ std::vector<lidar::LidarPoint> ReadLidarPcz(const fs::path& path) {
         zz |= static_cast<uint32_t>(plane[static_cast<size_t>(b) * n + i]) << (8 * b);
       const uint32_t d = (zz >> 1) ^ (0u - (zz & 1u));
       q += d;
-      Field(points[i], f) = static_cast<float>(static_cast<int32_t>(q) * step);
+      points[i].*kFieldMembers[f] = static_cast<float>(static_cast<int32_t>(q) * step);
     }
   }
   return points;

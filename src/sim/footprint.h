@@ -5,6 +5,8 @@
 
 #include <Eigen/Core>
 
+#include "geometry/se3.h"
+
 namespace dspslam::sim {
 
 struct Footprint {
@@ -12,6 +14,16 @@ struct Footprint {
   Eigen::Vector2d half = Eigen::Vector2d::Zero();  ///< half extents along the yaw axis / across
   double yaw = 0.0;
 };
+
+/// Heading of a pose about the world z axis.
+inline double YawOf(const geometry::SE3& T) {
+  return std::atan2(T.rotation()(1, 0), T.rotation()(0, 0));
+}
+
+/// The footprint of a box with half extents `half` (along its x axis, across) posed at T.
+inline Footprint FootprintAt(const geometry::SE3& T, const Eigen::Vector2d& half) {
+  return {T.translation().head<2>(), half, YawOf(T)};
+}
 
 /// Separating-axis test of two oriented rectangles.
 inline bool Overlap(const Footprint& a, const Footprint& b) {

@@ -223,9 +223,7 @@ class Placer {
     const Vector2d half(0.5 * c.dims.x() + 0.3, 0.5 * c.dims.y() + 0.3);
     Footprint last{Vector2d::Constant(1e18), half, 0.0};
     for (double t = -0.5; t <= duration + 0.5; t += 0.25) {
-      const SE3 T = o.PoseAt(t);
-      const Footprint f{T.translation().head<2>(), half,
-                        std::atan2(T.rotation()(1, 0), T.rotation()(0, 0))};
+      const Footprint f = FootprintAt(o.PoseAt(t), half);
       if ((f.c - last.c).norm() < 1.0 && std::abs(f.yaw - last.yaw) < 0.2) continue;
       Reserve(f);
       last = f;

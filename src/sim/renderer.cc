@@ -13,6 +13,18 @@
 namespace dspslam::sim {
 namespace {
 
+/// Read noise plus shot noise (grey levels) of a pixel of brightness v in [0, 1]: the shot
+/// noise's variance grows with the signal (photon counting); hashed per seed, frame and pixel.
+float PixelNoise(float sigma, float shot, float v, uint64_t key, int x, int y) {
+  return (shot > 0.f ? std::sqrt(sigma * sigma + shot * v) : sigma) *
+         HashNormalFast(Mix64(key ^ (static_cast<uint64_t>(y) << 32 | static_cast<uint64_t>(x))));
+}
+
+/// Shot noise variance per unit brightness, grey levels² (0: none).
+float ShotNoiseScale(const RenderOptions& o) {
+  return o.full_well > 0 ? static_cast<float>(255.0 * 255.0 / o.full_well) : 0.f;
+}
+
 using Eigen::Vector3f;
 
 constexpr int kTile = 4;  // 4×4 pixels = one 16-ray packet
@@ -193,8 +205,7 @@ void Renderer::RenderRows(int y0, int y1, const std::vector<RowPose>& rows, bool
   const float tfar = static_cast<float>(options_.max_distance);
   const bool color = options_.color;
   const float sigma = static_cast<float>(options_.noise_sigma);
-  const float shot =
-      options_.full_well > 0 ? static_cast<float>(255.0 * 255.0 / options_.full_well) : 0.f;
+  const float shot = ShotNoiseScale(options_);
 
   alignas(64) float ox[16], oy[16], oz[16], dx[16], dy[16], dz[16], tn[16];
   alignas(64) int valid[16], shadow_valid[16];
@@ -278,11 +289,8 @@ void Renderer::RenderRows(int y0, int y1, const std::vector<RowPose>& rows, bool
       }
       float noise = 0.f;
       if (add_noise && (sigma > 0.f || shot > 0.f) && valid[k]) {
-        // Read noise plus shot noise, whose variance grows with the signal (photon counting).
         const float v = Clamp01(0.299f * col.x() + 0.587f * col.y() + 0.114f * col.z());
-        noise = (shot > 0.f ? std::sqrt(sigma * sigma + shot * v) : sigma) *
-                HashNormalFast(
-                    Mix64(noise_key ^ (static_cast<uint64_t>(y) << 32 | static_cast<uint64_t>(x))));
+        noise = PixelNoise(sigma, shot, v, noise_key, x, y);
       }
       auto to8 = [&](float v) {
         const float q = Clamp01(v) * 255.f + noise + 0.5f;
@@ -368,20 +376,17 @@ void Renderer::BlurRows(int y0, int y1, const std::vector<RowPose>& rows, bool r
 void Renderer::NoiseRows(int y0, int y1, uint64_t noise_key, cv::Mat* image) const {
   const int w = camera_->width();
   const float sigma = static_cast<float>(options_.noise_sigma);
-  const float shot =
-      options_.full_well > 0 ? static_cast<float>(255.0 * 255.0 / options_.full_well) : 0.f;
+  const float shot = ShotNoiseScale(options_);
   if (sigma <= 0.f && shot <= 0.f) return;
   const int channels = image->channels();
   for (int y = y0; y < y1; ++y) {
     for (int x = 0; x < w; ++x) {
       if (bearings_[static_cast<size_t>(y) * w + x].isZero()) continue;
       uint8_t* px = image->ptr<uint8_t>(y) + channels * x;
-      // The same noise as RenderRows adds without motion blur (luminance of the pixel).
+      // The noise RenderRows adds without motion blur, from the blurred pixel's luminance.
       const float v = channels == 3 ? (0.299f * px[2] + 0.587f * px[1] + 0.114f * px[0]) / 255.f
                                     : px[0] / 255.f;
-      const float noise = (shot > 0.f ? std::sqrt(sigma * sigma + shot * v) : sigma) *
-                          HashNormalFast(Mix64(noise_key ^ (static_cast<uint64_t>(y) << 32 |
-                                                            static_cast<uint64_t>(x))));
+      const float noise = PixelNoise(sigma, shot, v, noise_key, x, y);
       for (int c = 0; c < channels; ++c) {
         const float q = px[c] + noise + 0.5f;
         px[c] = static_cast<uint8_t>(q < 0.f ? 0.f : (q > 255.f ? 255.f : q));

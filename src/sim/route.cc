@@ -396,7 +396,7 @@ double Route::DistanceAt(double t) const {
   const int i = static_cast<int>(it - t_.begin()) - 1;
   // Constant acceleration within the cell: solve s from t exactly for linear speed in s would
   // need a root; linear interpolation of s(t) is accurate to well below a millimetre here.
-  const double leave = depart_.empty() ? t_[i] : depart_[i];
+  const double leave = DepartAt(i);
   if (t <= leave) return i * ds_;  // at rest at a stop
   const double a = (t - leave) / (t_[i + 1] - leave);
   return (i + a) * ds_;
@@ -407,7 +407,7 @@ double Route::TimeAt(double s) const {
   if (s <= 0.0) return s / samples_.front().speed;
   if (s >= (n - 1) * ds_) return t_.back() + (s - (n - 1) * ds_) / samples_.back().speed;
   const int i = static_cast<int>(s / ds_);
-  const double leave = depart_.empty() ? t_[i] : depart_[i];
+  const double leave = DepartAt(i);
   return leave + (s / ds_ - i) * (t_[i + 1] - leave);
 }
 

@@ -123,6 +123,8 @@ class Route {
     double x, y, heading, curvature, speed, accel;
   };
   Sample At(double s) const;
+  /// Time of leaving sample i (later than arriving only at a stop).
+  double DepartAt(int i) const { return depart_.empty() ? t_[i] : depart_[i]; }
 
   RouteOptions options_;
   double ds_ = 0.05;

@@ -22,8 +22,6 @@ constexpr double kStep = 0.1;  // s between the moments at which traffic is kept
 // The ego vehicle's box in its body frame (x forward): centre and half extents, m.
 constexpr double kEgoCentreX = 0.9, kEgoHalfLength = 2.4, kEgoHalfWidth = 1.0;
 
-double Yaw(const SE3& T) { return std::atan2(T.rotation()(1, 0), T.rotation()(0, 0)); }
-
 /// Footprints of every moving thing at the moments t = t0 + i kStep covering the recording.
 class Clearance {
  public:
@@ -32,7 +30,7 @@ class Clearance {
     ego_.reserve(n_);
     for (int i = 0; i < n_; ++i) {
       const SE3 T = ego.BodyPose(Time(i));
-      const double yaw = Yaw(T);
+      const double yaw = YawOf(T);
       const Vector2d c =
           T.translation().head<2>() + kEgoCentreX * Vector2d(std::cos(yaw), std::sin(yaw));
       ego_.push_back({c, Vector2d(kEgoHalfLength, kEgoHalfWidth), yaw});
@@ -48,8 +46,7 @@ class Clearance {
     std::vector<Footprint> track(n_);
     const Vector2d half(0.5 * dims.x() + 0.4, 0.5 * dims.y() + 0.3);
     for (int i = 0; i < n_; ++i) {
-      const SE3 T = o.PoseAt(Time(i));
-      track[i] = {T.translation().head<2>(), half, Yaw(T)};
+      track[i] = FootprintAt(o.PoseAt(Time(i)), half);
     }
     return track;
   }

@@ -20,16 +20,14 @@
 namespace dspslam::sim {
 namespace {
 
-double Yaw(const geometry::SE3& T) { return std::atan2(T.rotation()(1, 0), T.rotation()(0, 0)); }
-
 Footprint Box(const geometry::SE3& T, const Eigen::Vector3d& dims) {
-  return {T.translation().head<2>(), 0.5 * dims.head<2>(), Yaw(T)};
+  return FootprintAt(T, 0.5 * dims.head<2>());
 }
 
 // The ego's box as traffic.cc assumes it, without margins.
 Footprint EgoBox(const Route& route, double t) {
   const geometry::SE3 T = route.BodyPose(t);
-  const double yaw = Yaw(T);
+  const double yaw = YawOf(T);
   return {T.translation().head<2>() + 0.9 * Eigen::Vector2d(std::cos(yaw), std::sin(yaw)),
           Eigen::Vector2d(2.3, 0.9), yaw};
 }
