@@ -35,6 +35,7 @@ struct RunArgs {
   std::string segmenter;
   std::vector<std::string> segmenter_classes;
   std::vector<std::string> set;  ///< settings overrides, KEY=VALUE
+  std::string save_map;
 };
 
 void PrintProgress(int done, int total, double elapsed_s) {
@@ -164,6 +165,7 @@ void Run(const RunArgs& args) {
   if (!(args.speed > 0)) core::ThrowInputError("--speed", "must be > 0");
   options.realtime_speed = args.speed;
   options.preload = args.preload;
+  options.save_map = args.save_map;
   if (!args.quiet) options.progress = PrintProgress;
   spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
                sequence->info().num_frames(), sequence->info().num_scans(),
@@ -181,6 +183,7 @@ void Run(const RunArgs& args) {
       "wrote "
       "%s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,map.glb,stats.json%s}\n",
       args.out.c_str(), out.objects.empty() ? "" : ",objects.json,meshes/");
+  if (!args.save_map.empty()) std::printf("saved the map to %s\n", args.save_map.c_str());
 }
 
 }  // namespace
@@ -200,6 +203,9 @@ void AddRunCommand(CLI::App& app) {
                   "ORBextractor.nFeatures=1500 or Class.car.tau_2d=0.6, over the sequence's or "
                   "--settings' value (repeatable)");
   cmd->add_option("--out", args->out, "output folder");
+  cmd->add_option("--save-map", args->save_map,
+                  "save the map at the end (keyframes, points, objects; docs/map_format.md), "
+                  "e.g. OUT/map.dspmap");
   cmd->add_option("--mode", args->mode,
                   "offline (every frame, as fast as possible) or realtime "
                   "(frames at the sensor rate, dropped when tracking is late)")

@@ -1,18 +1,16 @@
 #include "io/lidar_pcz.h"
 
-#include <zstd.h>
-
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
-#include <memory>
 #include <stdexcept>
 #include <string>
 
 #include "core/error.h"
 #include "core/files.h"
+#include "io/zstd_frame.h"
 
 namespace dspslam::io {
 namespace fs = std::filesystem;
@@ -116,20 +114,13 @@ void WriteLidarPcz(const fs::path& path, const std::vector<lidar::LidarPoint>& p
       prev = qi;
     }
   }
-  // With a checksum, so that a damaged file fails to read instead of giving wrong points.
-  std::string packed(ZSTD_compressBound(planes.size()), '\0');
-  const std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> ctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
-  ZSTD_CCtx_setParameter(ctx.get(), ZSTD_c_compressionLevel, options.zstd_level);
-  ZSTD_CCtx_setParameter(ctx.get(), ZSTD_c_checksumFlag, 1);
-  const size_t size =
-      ZSTD_compress2(ctx.get(), packed.data(), packed.size(), planes.data(), planes.size());
-  if (ZSTD_isError(size)) {
-    throw std::runtime_error(std::string("WriteLidarPcz: zstd: ") + ZSTD_getErrorName(size));
-  }
-  h.compressed_bytes = size;
+  const std::string packed =
+      CompressZstd(std::string_view(reinterpret_cast<const char*>(planes.data()), planes.size()),
+                   options.zstd_level);
+  h.compressed_bytes = packed.size();
   core::WriteFileAtomically(path, [&](std::ostream& out) {
     out.write(reinterpret_cast<const char*>(&h), sizeof(h));
-    out.write(packed.data(), static_cast<std::streamsize>(size));
+    out.write(packed.data(), static_cast<std::streamsize>(packed.size()));
   });
 }
 
@@ -148,23 +139,13 @@ std::vector<lidar::LidarPoint> ReadLidarPcz(const fs::path& path) {
     core::ThrowInputError(path.string(), "cannot read " + std::to_string(bytes) + " bytes");
   }
   const size_t n = h.points;
-  std::vector<uint8_t> planes(n * kFields * 4);
-  const unsigned long long content = ZSTD_getFrameContentSize(packed.data(), packed.size());
-  if (content != planes.size()) {
-    core::ThrowInputError(path.string(), "compressed data does not hold the " + std::to_string(n) +
-                                             " points the header announces; corrupt file?");
-  }
-  const size_t got = ZSTD_decompress(planes.data(), planes.size(), packed.data(), packed.size());
-  if (ZSTD_isError(got) || got != planes.size()) {
-    core::ThrowInputError(path.string(),
-                          std::string("corrupt compressed data (zstd: ") +
-                              (ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short") + ")");
-  }
+  const std::string planes = DecompressZstd(packed, n * kFields * 4, path);
   std::vector<lidar::LidarPoint> points(n);
   for (int f = 0; f < kFields; ++f) {
     const double step = Step(h, f);
     uint32_t q = 0;
-    const uint8_t* plane = planes.data() + static_cast<size_t>(f) * 4 * n;
+    const auto* plane =
+        reinterpret_cast<const uint8_t*>(planes.data()) + static_cast<size_t>(f) * 4 * n;
     for (size_t i = 0; i < n; ++i) {
       uint32_t zz = 0;
       for (int b = 0; b < 4; ++b)

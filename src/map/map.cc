@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "features/matcher.h"
 
@@ -17,6 +18,119 @@ void MapOptions::Check() const {
 }
 
 Map::Map(const MapOptions& options) : options_(options) { options_.Check(); }
+
+namespace {
+
+[[noreturn]] void Inconsistent(const std::string& what) {
+  throw std::invalid_argument("map contents: " + what);
+}
+
+std::string Kf(KeyframeId id) {
+  std::string s = "keyframe ";
+  s += std::to_string(id);
+  return s;
+}
+
+std::string Pt(PointId id) {
+  std::string s = "point ";
+  s += std::to_string(id);
+  return s;
+}
+
+void CheckKeyframes(const MapContents& c) {
+  for (const auto& [id, kf] : c.keyframes) {
+    if (kf.id != id || id == kNoId || id >= c.next_keyframe) {
+      Inconsistent(Kf(id) + " has id " + std::to_string(kf.id) + " or is not below the counter");
+    }
+    const std::size_t n = kf.features.keypoints.size();
+    if (static_cast<std::size_t>(kf.features.descriptors.rows) != n || kf.depth.size() != n ||
+        kf.depth_sigma.size() != n || kf.bearing.size() != n || kf.points.size() != n ||
+        kf.movable.size() != n) {
+      Inconsistent(Kf(id) + ": per-keypoint arrays differ in length from its keypoints");
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const PointId pid = kf.points[i];
+      if (pid == kNoId) continue;
+      auto p = c.points.find(pid);
+      if (p == c.points.end()) Inconsistent(Kf(id) + " refers to missing " + Pt(pid));
+      auto o = p->second.observations.find(id);
+      if (o == p->second.observations.end() || o->second != static_cast<int>(i)) {
+        Inconsistent(Pt(pid) + " does not list its observation by " + Kf(id));
+      }
+    }
+  }
+}
+
+void CheckPoints(const MapContents& c) {
+  for (const auto& [id, p] : c.points) {
+    if (p.id != id || id == kNoId || id >= c.next_point) {
+      Inconsistent(Pt(id) + " has id " + std::to_string(p.id) + " or is not below the counter");
+    }
+    if (p.observations.empty()) Inconsistent(Pt(id) + " has no observations");
+    for (const auto& [kf_id, kp] : p.observations) {
+      auto k = c.keyframes.find(kf_id);
+      if (k == c.keyframes.end() || kp < 0 || kp >= k->second.size() ||
+          k->second.points[kp] != id) {
+        Inconsistent(Pt(id) + " observed by " + Kf(kf_id) + " which does not point back");
+      }
+    }
+  }
+}
+
+void CheckRest(const MapContents& c) {
+  for (const auto& [id, e] : c.erased) {
+    if (c.keyframes.count(id) || id >= c.next_keyframe || e.parent == kNoId ||
+        e.parent >= c.next_keyframe) {
+      Inconsistent("erased " + Kf(id) + " is live, unnumbered or has no valid parent");
+    }
+  }
+  for (const auto& [segment, root] : c.segment_roots) {
+    if (!c.keyframes.count(root)) {
+      Inconsistent("segment " + std::to_string(segment) + " has missing root " + Kf(root));
+    }
+  }
+  for (const auto& [id, o] : c.objects) {
+    if (o.id != id || id == kNoId || id >= c.next_object) {
+      Inconsistent("object " + std::to_string(id) + " disagrees with its id or the counter");
+    }
+  }
+}
+
+}  // namespace
+
+void CheckContents(const MapContents& contents) {
+  contents.options.Check();
+  CheckKeyframes(contents);
+  CheckPoints(contents);
+  CheckRest(contents);
+}
+
+Map::Map(MapContents contents) : options_(contents.options) {
+  CheckContents(contents);
+  keyframes_ = std::move(contents.keyframes);
+  points_ = std::move(contents.points);
+  erased_ = std::move(contents.erased);
+  segment_roots_ = std::move(contents.segment_roots);
+  objects_ = std::move(contents.objects);
+  next_keyframe_ = contents.next_keyframe;
+  next_point_ = contents.next_point;
+  next_object_ = contents.next_object;
+}
+
+MapContents Map::Contents() const {
+  std::lock_guard lock(mutex_);
+  MapContents c;
+  c.options = options_;
+  c.keyframes = keyframes_;
+  c.points = points_;
+  c.erased = erased_;
+  c.segment_roots = segment_roots_;
+  c.objects = objects_;
+  c.next_keyframe = next_keyframe_;
+  c.next_point = next_point_;
+  c.next_object = next_object_;
+  return c;
+}
 
 KeyframeId Map::InsertKeyframe(Keyframe kf, const std::vector<NewPoint>& new_points) {
   std::lock_guard lock(mutex_);

@@ -54,9 +54,38 @@ struct Window {
   std::vector<WindowObservation> observations;
 };
 
+/// Where an erased keyframe's pose went: relative to the keyframe that replaced it.
+struct ErasedKeyframe {
+  KeyframeId parent = kNoId;
+  geometry::SE3 T_parent_kf;
+};
+
+/// Everything a map holds, by value: what io/map_file saves and loads. Covisibility is not a
+/// member because it is derived from the points' observations (stored once, never out of step).
+struct MapContents {
+  MapOptions options;
+  std::map<KeyframeId, Keyframe> keyframes;
+  std::map<PointId, MapPoint> points;
+  std::map<KeyframeId, ErasedKeyframe> erased;
+  std::map<int, KeyframeId> segment_roots;  ///< segment → its first keyframe
+  std::map<ObjectId, MapObject> objects;
+  KeyframeId next_keyframe = 1;  ///< the id counters, so a loaded map numbers on as the saved one
+  PointId next_point = 1;
+  ObjectId next_object = 1;
+};
+
+/// Throws std::invalid_argument naming the first inconsistency of `contents`: bad options, ids
+/// that disagree with their keys or counters, per-keypoint arrays of the wrong length,
+/// observations that do not point back, unknown parents or segment roots.
+void CheckContents(const MapContents& contents);
+
 class Map {
  public:
   explicit Map(const MapOptions& options = {});
+  /// A map with the given contents (a loaded map); calls CheckContents.
+  explicit Map(MapContents contents);
+  /// A copy of everything, under the lock.
+  MapContents Contents() const;
 
   // ---- keyframes and points ----------------------------------------------------------------
   /// Inserts a keyframe (kf.id is assigned; kf.points may reference existing points, which gain
@@ -139,10 +168,6 @@ class Map {
   int keyframes_inserted() const;
 
  private:
-  struct ErasedKeyframe {
-    KeyframeId parent;
-    geometry::SE3 T_parent_kf;
-  };
   void AddObservationLocked(MapPoint& point, Keyframe& kf, int keypoint);
   void ErasePointLocked(PointId id);
   void UpdatePointLocked(MapPoint& point);  // descriptor, normal, distance range

@@ -17,6 +17,7 @@
 #include "io/detection_files.h"
 #include "io/file_names.h"
 #include "io/glb_writer.h"
+#include "io/map_file.h"
 #include "io/trajectory_io.h"
 #include "shape/mesh.h"
 
@@ -231,6 +232,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   out.points = sys.map().Points();
   out.objects = sys.map().Objects();
   out.object_stats = sys.ObjectStats();
+  if (!options.save_map.empty()) io::WriteMapFile(options.save_map, sys.map().Contents());
   return out;
 }
 

@@ -42,6 +42,8 @@ struct RunOptions {
   /// Classes whose masks count as movable.
   std::vector<std::string> movable_classes = {"car",     "bus",        "truck", "motorcycle",
                                               "bicycle", "pedestrian", "person"};
+  /// Where to save the map at the end (io/map_file, `.dspmap`); empty: not saved.
+  std::filesystem::path save_map;
   /// Called about every 10 frames and at the end with (frames done, frames total).
   std::function<void(int, int, double)> progress;
 };

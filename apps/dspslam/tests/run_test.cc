@@ -16,6 +16,7 @@
 #include "eval/lidar_odometry.h"
 #include "eval/object_metrics.h"
 #include "eval/trajectory_report.h"
+#include "io/map_file.h"
 #include "io/trajectory_io.h"
 #include "runner/run_sequence.h"
 #include "shape/decoder_training.h"
@@ -274,10 +275,23 @@ TEST(RunSequence, ObjectsOnTinyPreset) {
   options.system.objects->decoder_dir = testing::SourceDir().string();
   options.system.front_end.require_mask = true;
   options.detections_dir = TinySequence() / "detections" / "2d";
-  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
   testing::TempDir dir;
+  options.save_map = dir / "map.dspmap";
+  const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
   runner::WriteRunOutputs(out, dir.path() / "out");
   ASSERT_TRUE(std::filesystem::exists(dir.path() / "out" / "objects.json"));
+  // The saved map is the run's map: every keyframe pose and object to the bit.
+  const map::MapContents saved = io::ReadMapFile(options.save_map);
+  ASSERT_EQ(saved.keyframes.size(), out.keyframes.size());
+  for (const map::Keyframe& kf : out.keyframes) {
+    EXPECT_EQ(saved.keyframes.at(kf.id).T_world_cam.Matrix(), kf.T_world_cam.Matrix());
+  }
+  EXPECT_EQ(saved.points.size(), out.points.size());
+  ASSERT_EQ(saved.objects.size(), out.objects.size());
+  for (const map::MapObject& o : out.objects) {
+    EXPECT_EQ(saved.objects.at(o.id).code, o.code);
+    EXPECT_EQ(saved.objects.at(o.id).mesh_vertices, o.mesh_vertices);
+  }
   const eval::ObjectReport r = eval::EvaluateObjects(eval::ReadObjectGroundTruth(TinySequence()),
                                                      eval::ReadObjectEstimate(dir.path() / "out"));
   std::printf(
