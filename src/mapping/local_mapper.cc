@@ -36,45 +36,52 @@ void MappingOptions::Check() const {
   if (queue_capacity < 1) fail("queue_capacity must be >= 1");
 }
 
+namespace {
+
+core::WorkerPoolOptions InboxOptions(const MappingOptions& options) {
+  options.Check();  // before the inbox is built from it
+  core::WorkerPoolOptions o;
+  o.capacity = static_cast<std::size_t>(options.queue_capacity);
+  o.name = "local mapper";
+  return o;
+}
+
+}  // namespace
+
 LocalMapper::LocalMapper(std::shared_ptr<const camera::CameraModel> camera,
                          const MappingOptions& options, map::Map* map)
-    : camera_(std::move(camera)), options_(options), map_(map), queue_(options.queue_capacity) {
-  options_.Check();
-}
+    : camera_(std::move(camera)),
+      options_(options),
+      map_(map),
+      inbox_(InboxOptions(options), [this](InboxItem item) {
+        if (item.keyframe) {
+          ProcessKeyframe(std::move(*item.keyframe));
+        } else {
+          IntegrateObjectResults();
+        }
+      }) {}
 
 LocalMapper::~LocalMapper() { Stop(); }
 
-void LocalMapper::Start() {
-  if (!thread_.joinable()) thread_ = std::thread([this] { Run(); });
-}
+void LocalMapper::Start() { inbox_.Start(); }
 
-void LocalMapper::Stop() {
-  queue_.Close();
-  if (thread_.joinable()) thread_.join();
-}
+void LocalMapper::Stop() { inbox_.Stop(); }
 
 bool LocalMapper::Push(KeyframeJob job) {
-  ++busy_;
-  if (queue_.Push(std::move(job))) return true;
-  --busy_;
-  return false;
+  return inbox_.Push({std::make_unique<KeyframeJob>(std::move(job))});
 }
 
 void LocalMapper::SetObjectFrontEnd(objects::ObjectFrontEnd* front_end) {
   objects_ = front_end;
   if (objects_ != nullptr) {
-    objects_->SetResultCallback([this] {
-      ++busy_;
-      if (!queue_.TryPush(KeyframeJob{})) --busy_;  // full: the next keyframe drains them
-    });
+    // Never blocks a reconstruction worker: when the inbox is full, the keyframes queued there
+    // drain the results anyway (ProcessKeyframe integrates them).
+    objects_->SetResultCallback([this] { inbox_.TryPush({}); });
   }
 }
 
-void LocalMapper::Run() {
-  while (std::optional<KeyframeJob> job = queue_.Pop()) {
-    ProcessKeyframe(std::move(*job));
-    --busy_;
-  }
+void LocalMapper::IntegrateObjectResults() {
+  if (objects_ != nullptr) objects_->IntegrateResults();
 }
 
 std::vector<MappingTimes> LocalMapper::times() const {
@@ -84,10 +91,6 @@ std::vector<MappingTimes> LocalMapper::times() const {
 
 void LocalMapper::ProcessKeyframe(KeyframeJob job) {
   const KeyframeId kf = job.keyframe;
-  if (kf == kNoId) {  // a wake-up from the reconstruction pool
-    if (objects_ != nullptr) objects_->IntegrateResults();
-    return;
-  }
   core::Timer total, stage;
   MappingTimes t;
   if (auto k = map_->GetKeyframe(kf)) t.frame_index = k->frame_index;

@@ -3,17 +3,15 @@
 // triangulates new points for keypoints without LiDAR depth, runs local BA (Ceres,
 // SPARSE_SCHUR) and culls redundant keyframes. Owns its thread (Start/Stop); ProcessKeyframe()
 // runs the same work inline for the synchronous mode.
-#include <atomic>
 #include <chrono>
 #include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
-#include <thread>
 #include <vector>
 
 #include "camera/camera_model.h"
-#include "core/bounded_queue.h"
+#include "core/worker_pool.h"
 #include "map/map.h"
 #include "objects/object_front_end.h"
 #include "optim/bundle_adjustment.h"
@@ -78,21 +76,29 @@ class LocalMapper {
   /// Queues a keyframe (blocks while the queue is full). False after Stop().
   bool Push(KeyframeJob job);
   /// Objects: the front end runs before local BA on every keyframe (not owned; may be null).
-  /// Finished reconstructions wake the mapper (a job without keyframe) so they reach the map
-  /// at once (Alg. 2: the mapper drains the results without blocking).
+  /// Finished reconstructions put a "results ready" note in the mapper's inbox so they reach
+  /// the map at once (Alg. 2: the mapper drains the results without blocking).
   void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end);
   /// How many frames have been tracked so far (for MappingTimes::latency_frames).
   void SetFrameCounter(std::function<int()> frames_done) { frames_done_ = std::move(frames_done); }
   /// Whether the mapper has nothing queued or running (for the tracker's keyframe decision).
-  bool idle() const { return busy_.load() == 0; }
+  bool idle() const { return inbox_.idle(); }
 
   /// The whole per-keyframe work, in the calling thread (synchronous mode, and the thread body).
   void ProcessKeyframe(KeyframeJob job);
+  /// Applies the finished reconstructions (what a "results ready" note in the inbox does).
+  void IntegrateObjectResults();
 
   std::vector<MappingTimes> times() const;
 
  private:
-  void Run();
+  // One inbox for both kinds of work: a keyframe, or (none) "reconstruction results are
+  // ready". The job sits behind a pointer because g++ 12 warns falsely (-Wuninitialized) on
+  // moving a variant of it through the queue.
+  struct InboxItem {
+    std::unique_ptr<KeyframeJob> keyframe;
+  };
+
   int CullRecentPoints(map::KeyframeId kf);
   int Triangulate(map::KeyframeId kf);
   int LocalBundleAdjustment(map::KeyframeId kf);
@@ -101,14 +107,12 @@ class LocalMapper {
   std::shared_ptr<const camera::CameraModel> camera_;
   MappingOptions options_;
   map::Map* map_;
-  core::BoundedQueue<KeyframeJob> queue_;
   objects::ObjectFrontEnd* objects_ = nullptr;
   std::function<int()> frames_done_;
-  std::atomic<int> busy_{0};
-  std::thread thread_;
   std::deque<map::PointId> recent_;  // points created lately, checked by CullRecentPoints
   mutable std::mutex times_mutex_;
   std::vector<MappingTimes> times_;
+  core::WorkerPool<InboxItem> inbox_;  // last: its thread stops before the members it uses go
 };
 
 }  // namespace dspslam::mapping

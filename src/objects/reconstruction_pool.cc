@@ -1,11 +1,6 @@
 #include "objects/reconstruction_pool.h"
 
 #include <spdlog/spdlog.h>
-#include <sys/resource.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
 #include <exception>
 #include <stdexcept>
 #include <string>
@@ -123,12 +118,31 @@ ReconstructionResult RunReconstruction(const ReconstructionTask& task) {
   return result;
 }
 
+namespace {
+
+core::WorkerPoolOptions WorkerOptions(const ReconstructionPoolOptions& o) {
+  core::WorkerPoolOptions w;
+  w.threads = o.workers;
+  w.capacity = static_cast<std::size_t>(o.queue_capacity);
+  w.nice = o.worker_nice;
+  w.name = "reconstruction worker";
+  return w;
+}
+
+}  // namespace
+
 ReconstructionPool::ReconstructionPool(const ReconstructionPoolOptions& options)
-    : options_(Checked(options)),
-      tasks_(static_cast<std::size_t>(options.queue_capacity)),
-      results_(static_cast<std::size_t>(options.result_capacity)) {
-  workers_.reserve(static_cast<std::size_t>(options_.workers));
-  for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { Work(); });
+    : options_(Checked(options)), results_(static_cast<std::size_t>(options.result_capacity)) {
+  if (synchronous()) return;
+  // Alg. 2 lines 13-17, one thread of the pool: run the task, queue its result (blocking while
+  // the result queue is full), tell the mapper.
+  workers_.emplace(WorkerOptions(options_), [this](ReconstructionTask task) {
+    ReconstructionResult result = RunGuarded(task);
+    result.latency_ms = MsSince(task.queued);
+    results_.Push(std::move(result));
+    if (on_result_) on_result_();
+  });
+  workers_->Start();
 }
 
 ReconstructionPool::~ReconstructionPool() { Stop(); }
@@ -136,25 +150,14 @@ ReconstructionPool::~ReconstructionPool() { Stop(); }
 // Alg. 2 lines 4-6: the producer packages the task and pushes it, then returns at once.
 bool ReconstructionPool::Submit(ReconstructionTask task) {
   task.queued = std::chrono::steady_clock::now();
-  if (synchronous()) {
-    // SR: the same work inline, in the caller's thread (the baseline of Fig. "(a)").
-    if (tasks_.closed()) return false;
-    ++pending_;
-    ReconstructionResult result = RunGuarded(task);
-    result.latency_ms = MsSince(task.queued);
-    const bool pushed = results_.TryPush(std::move(result));
-    --pending_;
-    if (!pushed) {
-      throw std::length_error("ReconstructionPool: the result queue is full (" +
-                              std::to_string(options_.result_capacity) + " results); Drain() it");
-    }
-    return true;
-  }
-  // Counted before the push so that pending() never reads 0 while a task is in flight.
-  ++pending_;
-  if (!tasks_.Push(std::move(task))) {
-    --pending_;
-    return false;
+  if (!synchronous()) return workers_->Push(std::move(task));
+  // SR: the same work inline, in the caller's thread (the baseline of Fig. "(a)").
+  if (stopped_) return false;
+  ReconstructionResult result = RunGuarded(task);
+  result.latency_ms = MsSince(task.queued);
+  if (!results_.TryPush(std::move(result))) {
+    throw std::length_error("ReconstructionPool: the result queue is full (" +
+                            std::to_string(options_.result_capacity) + " results); Drain() it");
   }
   return true;
 }
@@ -167,59 +170,18 @@ std::vector<ReconstructionResult> ReconstructionPool::Drain() {
 }
 
 void ReconstructionPool::Pause() {
-  const std::lock_guard lock(pause_mutex_);
-  paused_ = true;
+  if (workers_) workers_->Pause();
 }
 
 void ReconstructionPool::Resume() {
-  {
-    const std::lock_guard lock(pause_mutex_);
-    paused_ = false;
-  }
-  pause_cv_.notify_all();
+  if (workers_) workers_->Resume();
 }
 
-// Alg. 2 lines 13-17, one thread of the pool. Pop() returns nullopt only once Stop() has closed
-// the queue and it is empty, so the queued tasks are finished before the thread ends.
-void ReconstructionPool::Work() {
-  if (options_.worker_nice > 0) {
-    // Raising one's own niceness needs no privilege; on failure the worker runs at the
-    // caller's priority, which is only slower for tracking on a loaded machine.
-    const pid_t tid = gettid();
-    errno = 0;
-    const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(tid));
-    if ((nice == -1 && errno != 0) ||
-        setpriority(PRIO_PROCESS, static_cast<id_t>(tid), nice + options_.worker_nice) != 0) {
-      spdlog::warn("reconstruction worker: cannot lower its priority ({})", std::strerror(errno));
-    }
-  }
-  while (std::optional<ReconstructionTask> task = tasks_.Pop()) {
-    {
-      // Detection priority: hold the popped task until Resume() (or Stop()).
-      std::unique_lock lock(pause_mutex_);
-      pause_cv_.wait(lock, [this] { return !paused_ || stopping_; });
-    }
-    ReconstructionResult result = RunGuarded(*task);
-    result.latency_ms = MsSince(task->queued);
-    results_.Push(std::move(result));
-    // After the push, so that pending() == 0 implies every result is in the queue.
-    --pending_;
-    if (on_result_) on_result_();
-  }
-}
+int ReconstructionPool::pending() const { return workers_ ? workers_->pending() : 0; }
 
 void ReconstructionPool::Stop() {
-  const std::lock_guard stop_lock(stop_mutex_);
-  if (stopped_) return;
   stopped_ = true;
-  tasks_.Close();
-  {
-    const std::lock_guard lock(pause_mutex_);
-    stopping_ = true;
-  }
-  pause_cv_.notify_all();
-  for (std::thread& worker : workers_) worker.join();
-  workers_.clear();
+  if (workers_) workers_->Stop();
 }
 
 }  // namespace dspslam::objects

@@ -17,19 +17,17 @@
 // its scratch state in a per-call workspace).
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "core/bounded_queue.h"
+#include "core/worker_pool.h"
 #include "geometry/sim3.h"
 #include "shape/box_init.h"
 #include "shape/mesh.h"
@@ -115,8 +113,8 @@ class ReconstructionPool {
   /// Detection priority: workers start no new task until Resume() (a running one finishes).
   void Pause();
   void Resume();
-  /// Tasks queued or running.
-  int pending() const { return pending_.load(); }
+  /// Tasks queued or running (0 in synchronous mode, which runs each task in Submit()).
+  int pending() const;
   /// Waits for every queued task, then joins the workers. Idempotent. Lifts a pause, so that
   /// the queued tasks can finish. The results stay available to Drain(). Workers block while
   /// the result queue is full, so drain first when more than result_capacity results may be
@@ -125,20 +123,11 @@ class ReconstructionPool {
   bool synchronous() const { return options_.workers == 0; }
 
  private:
-  void Work();
-
   ReconstructionPoolOptions options_;
-  core::BoundedQueue<ReconstructionTask> tasks_;
   core::BoundedQueue<ReconstructionResult> results_;
-  std::atomic<int> pending_{0};
-  std::mutex pause_mutex_;
-  std::condition_variable pause_cv_;
-  bool paused_ = false;    ///< guarded by pause_mutex_
-  bool stopping_ = false;  ///< guarded by pause_mutex_; overrides paused_ (Stop drains the queue)
-  std::vector<std::thread> workers_;
+  std::optional<core::WorkerPool<ReconstructionTask>> workers_;  ///< none in synchronous mode
   std::function<void()> on_result_;
-  std::mutex stop_mutex_;  ///< serialises Stop() calls
-  bool stopped_ = false;   ///< guarded by stop_mutex_
+  std::atomic<bool> stopped_{false};
 };
 
 }  // namespace dspslam::objects

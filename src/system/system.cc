@@ -41,14 +41,25 @@ static map::MapOptions MapOptionsFor(const SystemOptions& o) {
   return m;
 }
 
+namespace {
+
+core::WorkerPoolOptions TrackingLoopOptions(const SystemOptions& options) {
+  options.Check();  // before the queue is built from it
+  core::WorkerPoolOptions o;
+  o.capacity = static_cast<std::size_t>(options.input_queue_capacity);
+  o.name = "tracker";
+  return o;
+}
+
+}  // namespace
+
 System::System(std::shared_ptr<const camera::CameraModel> camera,
                std::optional<lidar::LidarOptions> lidar, const SystemOptions& options)
     : options_(options),
       map_(MapOptionsFor(options)),
       tracker_(camera, lidar, options.tracking, &map_),
       mapper_(camera, options.mapping, &map_),
-      queue_(options.input_queue_capacity) {
-  options_.Check();
+      tracking_(TrackingLoopOptions(options), [this](Event event) { Handle(std::move(event)); }) {
   lidar_ = lidar;
   if (options_.objects && options_.objects->enabled) {
     if (!lidar) throw std::invalid_argument("System: objects need a LiDAR (the 3D detector)");
@@ -68,9 +79,9 @@ objects::FrontEndStats System::ObjectStats() const {
 System::~System() { Stop(); }
 
 void System::Start() {
-  if (options_.mode == RunMode::kSync || thread_.joinable()) return;
+  if (options_.mode == RunMode::kSync) return;
   mapper_.Start();
-  thread_ = std::thread([this] { Run(); });
+  tracking_.Start();
 }
 
 void System::AddScan(lidar::LidarScan scan,
@@ -80,7 +91,7 @@ void System::AddScan(lidar::LidarScan scan,
   if (options_.mode == RunMode::kSync) {
     Handle(std::move(event));
   } else {
-    queue_.Push(std::move(event));
+    tracking_.Push(std::move(event));
   }
 }
 
@@ -119,12 +130,8 @@ bool System::AddFrame(tracking::FrameInput frame, std::vector<detect::Detection2
     return false;
   }
   ++frames_waiting_;
-  queue_.Push(std::move(event));
+  tracking_.Push(std::move(event));
   return true;
-}
-
-void System::Run() {
-  while (std::optional<Event> event = queue_.Pop()) Handle(std::move(*event));
 }
 
 void System::Handle(Event event) {
@@ -168,8 +175,7 @@ void System::Handle(Event event) {
 void System::Stop() {
   if (stopped_) return;
   stopped_ = true;
-  queue_.Close();
-  if (thread_.joinable()) thread_.join();
+  tracking_.Stop();
   mapper_.Stop();
   if (objects_) objects_->Finish();
 }

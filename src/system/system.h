@@ -14,12 +14,11 @@
 #include <mutex>
 #include <optional>
 #include <string>
-#include <thread>
 #include <variant>
 #include <vector>
 
 #include "camera/camera_model.h"
-#include "core/bounded_queue.h"
+#include "core/worker_pool.h"
 #include "lidar/lidar_options.h"
 #include "map/map.h"
 #include "mapping/local_mapper.h"
@@ -109,7 +108,6 @@ class System {
   using Event = std::variant<FrameEvent, ScanEvent>;
   /// The boxes of the scan nearest the keyframe time, moved to the image time.
   std::optional<std::vector<detect::Detection3D>> BoxesFor(const tracking::TrackResult& r) const;
-  void Run();
   void Handle(Event event);
 
   SystemOptions options_;
@@ -117,8 +115,6 @@ class System {
   tracking::Tracker tracker_;
   std::unique_ptr<objects::ObjectFrontEnd> objects_;
   mapping::LocalMapper mapper_;
-  core::BoundedQueue<Event> queue_;
-  std::thread thread_;
   std::atomic<int> frames_waiting_{0};
   std::atomic<int> frames_done_{0};
   std::atomic<int> frames_dropped_{0};
@@ -128,6 +124,7 @@ class System {
   std::vector<tracking::TrackResult> results_;
   std::optional<lidar::LidarOptions> lidar_;
   std::deque<std::pair<int64_t, std::vector<detect::Detection3D>>> scan_boxes_;  // camera clock
+  core::WorkerPool<Event> tracking_;  // the tracker thread; last, so it stops first
 };
 
 }  // namespace dspslam::system
