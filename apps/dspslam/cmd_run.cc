@@ -36,6 +36,8 @@ struct RunArgs {
   std::vector<std::string> segmenter_classes;
   std::vector<std::string> set;  ///< settings overrides, KEY=VALUE
   std::string save_map;
+  bool loop_closing = false;
+  std::string vocabulary;
 };
 
 void PrintProgress(int done, int total, double elapsed_s) {
@@ -166,6 +168,30 @@ void Run(const RunArgs& args) {
   options.realtime_speed = args.speed;
   options.preload = args.preload;
   options.save_map = args.save_map;
+  if (args.loop_closing) {
+    std::filesystem::path file = args.vocabulary;
+    if (file.empty()) {
+      for (const std::filesystem::path& root :
+           {std::filesystem::current_path(), std::filesystem::path(DSPSLAM_SOURCE_DIR)}) {
+        if (std::filesystem::exists(root / "models" / "orb_vocabulary.dbow")) {
+          file = root / "models" / "orb_vocabulary.dbow";
+          break;
+        }
+      }
+      if (file.empty()) {
+        core::ThrowInputError("--loop-closing", "no vocabulary in ./models or " +
+                                                    std::string(DSPSLAM_SOURCE_DIR) +
+                                                    "/models; give --vocabulary FILE");
+      }
+    }
+    options.system.vocabulary =
+        std::make_shared<const features::Vocabulary>(features::Vocabulary::Load(file));
+    options.system.loop = loop::LoopOptions{};
+    spdlog::info("loop closing with the vocabulary {} ({} words)", file.string(),
+                 options.system.vocabulary->num_words());
+  } else if (!args.vocabulary.empty()) {
+    core::ThrowInputError("--vocabulary", "needs --loop-closing");
+  }
   if (!args.quiet) options.progress = PrintProgress;
   spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
                sequence->info().num_frames(), sequence->info().num_scans(),
@@ -221,6 +247,11 @@ void AddRunCommand(CLI::App& app) {
                   "LiDAR depth for keypoints: rectify (keypoints into a virtual pinhole, the "
                   "paper's) or distort (LiDAR points through the lens model)")
       ->capture_default_str();
+  cmd->add_flag("--loop-closing", args->loop_closing,
+                "recognise revisited places and close loops (bag of words, PnP check, pose graph)");
+  cmd->add_option("--vocabulary", args->vocabulary,
+                  "ORB vocabulary for --loop-closing (default: models/orb_vocabulary.dbow; "
+                  "dspslam train-vocabulary makes one)");
   cmd->add_flag("--objects", args->objects,
                 "map objects (classical LiDAR detector, class decoders from models/; also on when "
                 "the settings have Objects.* keys)");

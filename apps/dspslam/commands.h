@@ -16,6 +16,9 @@ void AddSimCommand(CLI::App& app);
 /// `dspslam train-decoder --family NAME | --meshes DIR --out FILE`: class decoders.
 void AddTrainDecoderCommand(CLI::App& app);
 
+/// `dspslam train-vocabulary --images DIR|FILE... --out FILE`: place recognition vocabulary.
+void AddTrainVocabularyCommand(CLI::App& app);
+
 /// `dspslam sweep SPEC --out DIR ...`, `sweep report DIR`, `sweep cell DIR --index I`.
 void AddSweepCommand(CLI::App& app);
 

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   dspslam::cli::AddSimCommand(app);
   dspslam::cli::AddShapeCommands(app);
   dspslam::cli::AddTrainDecoderCommand(app);
+  dspslam::cli::AddTrainVocabularyCommand(app);
   dspslam::cli::AddSweepCommand(app);
 
   try {

@@ -83,6 +83,14 @@ class WorkerPool {
     state_cv_.notify_all();
   }
 
+  /// Pause(), then blocks until no item is running: the caller then has the workers' data to
+  /// itself until Resume(). Must not be called from a worker.
+  void PauseAndWait() {
+    std::unique_lock lock(state_mutex_);
+    paused_ = true;
+    state_cv_.wait(lock, [&] { return running_ == 0; });
+  }
+
   /// Blocks until nothing is queued or running (a paused pool with work queued waits for
   /// Resume()). Must not be called from a worker.
   void Drain() {
@@ -123,8 +131,14 @@ class WorkerPool {
         // Paused: hold the item taken until Resume() (or Stop(), which finishes the queue).
         std::unique_lock lock(state_mutex_);
         state_cv_.wait(lock, [&] { return !paused_ || stopped_; });
+        ++running_;
       }
       work_(std::move(*item));
+      {
+        std::lock_guard lock(state_mutex_);
+        --running_;
+      }
+      state_cv_.notify_all();
       Done();
     }
   }
@@ -145,6 +159,7 @@ class WorkerPool {
   bool started_ = false;  ///< guarded by state_mutex_
   bool stopped_ = false;  ///< guarded by state_mutex_
   bool paused_ = false;   ///< guarded by state_mutex_
+  int running_ = 0;       ///< items being worked on; guarded by state_mutex_
   std::vector<std::thread> threads_;
 };
 

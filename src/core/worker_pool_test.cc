@@ -61,6 +61,29 @@ TEST(WorkerPool, PauseHoldsTheWorkersUntilResume) {
   EXPECT_EQ(done.load(), 3);
 }
 
+TEST(WorkerPool, PauseAndWaitReturnsOnlyOnceTheRunningItemIsDone) {
+  std::atomic<bool> inside{false};
+  std::atomic<int> done{0};
+  WorkerPool<int> pool(Threads(1), [&](int) {
+    inside = true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    inside = false;
+    ++done;
+  });
+  pool.Start();
+  for (int i = 0; i < 3; ++i) pool.Push(i);
+  while (!inside) std::this_thread::yield();
+  pool.PauseAndWait();
+  EXPECT_FALSE(inside.load());
+  const int at_pause = done.load();
+  EXPECT_GE(at_pause, 1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(done.load(), at_pause);  // nothing started while paused
+  pool.Resume();
+  pool.Drain();
+  EXPECT_EQ(done.load(), 3);
+}
+
 TEST(WorkerPool, StopLiftsAPauseAndFinishesTheQueue) {
   std::atomic<int> done{0};
   WorkerPool<int> pool(Threads(1), [&](int) { ++done; });

@@ -539,6 +539,70 @@ void Map::ApplyWindow(const std::map<KeyframeId, SE3>& T_world_cam,
   }
 }
 
+std::map<KeyframeId, SE3> Map::KeyframePoses(int segment) const {
+  std::lock_guard lock(mutex_);
+  std::map<KeyframeId, SE3> out;
+  for (const auto& [id, kf] : keyframes_) {
+    if (kf.segment == segment) out.emplace_hint(out.end(), id, kf.T_world_cam);
+  }
+  return out;
+}
+
+std::map<KeyframeId, SE3> Map::ApplyCorrection(const std::map<KeyframeId, SE3>& T_world_cam) {
+  std::lock_guard lock(mutex_);
+  std::set<int> segments;
+  for (const auto& [id, T] : T_world_cam) {
+    if (auto k = keyframes_.find(id); k != keyframes_.end()) segments.insert(k->second.segment);
+  }
+  // Per live keyframe of those segments: its own correction, else the last one seen by id.
+  std::map<KeyframeId, SE3> delta;
+  std::map<int, SE3> last;  // segment → correction of its newest corrected keyframe so far
+  for (auto& [id, kf] : keyframes_) {
+    if (!segments.count(kf.segment)) continue;
+    auto it = T_world_cam.find(id);
+    if (it != T_world_cam.end()) last[kf.segment] = it->second * kf.T_world_cam.Inverse();
+    auto l = last.find(kf.segment);
+    const SE3 d = l != last.end() ? l->second : SE3();
+    delta.emplace_hint(delta.end(), id, d);
+    kf.T_world_cam = d * kf.T_world_cam;
+  }
+  for (auto& [id, p] : points_) {
+    auto d = delta.find(p.reference);
+    if (d == delta.end() && !p.observations.empty()) d = delta.find(p.observations.begin()->first);
+    if (d == delta.end()) continue;
+    p.p_world = d->second * p.p_world;
+    p.normal = d->second.rotation() * p.normal;  // distances to the views are unchanged
+  }
+  for (auto& [id, o] : objects_) {
+    for (const ObjectObservation& ob : o.observations) {
+      auto d = delta.find(ob.keyframe);
+      if (d == delta.end()) continue;
+      o.T_world_obj = d->second * o.T_world_obj;
+      break;
+    }
+  }
+  return delta;
+}
+
+bool Map::FusePoints(PointId keep, PointId drop) {
+  std::lock_guard lock(mutex_);
+  auto k = points_.find(keep);
+  auto d = points_.find(drop);
+  if (keep == drop || k == points_.end() || d == points_.end()) return false;
+  const std::map<KeyframeId, int> moved = d->second.observations;
+  const int visible = d->second.visible, found = d->second.found;
+  ErasePointLocked(drop);
+  for (const auto& [kf_id, kp] : moved) {
+    auto kf = keyframes_.find(kf_id);
+    if (kf == keyframes_.end() || k->second.observations.count(kf_id)) continue;
+    if (kf->second.points[kp] != kNoId) continue;
+    AddObservationLocked(k->second, kf->second, kp);
+  }
+  k->second.visible += visible;
+  k->second.found += found;
+  return true;
+}
+
 ObjectId Map::AddObject(MapObject object) {
   std::lock_guard lock(mutex_);
   object.id = next_object_++;

@@ -148,6 +148,21 @@ class Map {
                    const std::map<PointId, geometry::Vec3>& p_world,
                    const std::vector<std::pair<PointId, KeyframeId>>& outliers);
 
+  // ---- loop closing ------------------------------------------------------------------------
+  /// Poses of the live keyframes of a segment (T_world_cam by id).
+  std::map<KeyframeId, geometry::SE3> KeyframePoses(int segment) const;
+  /// Moves the map by a loop correction: keyframes in `T_world_cam` get those poses; the other
+  /// keyframes of their segments (inserted after the correction was computed) move with the
+  /// nearest older corrected keyframe; points move with their reference keyframe, objects with
+  /// their first observing keyframe, so the local geometry stays rigid. Returns the correction
+  /// T_new_old (world frame) applied to each live keyframe of those segments.
+  std::map<KeyframeId, geometry::SE3> ApplyCorrection(
+      const std::map<KeyframeId, geometry::SE3>& T_world_cam);
+  /// Fuses two map points (a loop seen twice): `keep` takes over the observations of `drop`
+  /// (skipping keyframes that already see `keep`), then `drop` is erased. False when either is
+  /// missing or they are the same point.
+  bool FusePoints(PointId keep, PointId drop);
+
   // ---- objects -----------------------------------------------------------------------------
   /// Inserts an object (its id is assigned) and returns the id.
   ObjectId AddObject(MapObject object);

@@ -129,8 +129,11 @@ void LocalMapper::ProcessKeyframe(KeyframeJob job) {
   t.cull_keyframes_ms = stage.ElapsedMs();
   if (frames_done_) t.latency_frames = std::max(0, frames_done_() - job.frames_at_push);
   t.total_ms = total.ElapsedMs();
-  std::lock_guard lock(times_mutex_);
-  times_.push_back(t);
+  {
+    std::lock_guard lock(times_mutex_);
+    times_.push_back(t);
+  }
+  if (keyframe_done_) keyframe_done_(kf);
 }
 
 int LocalMapper::CullRecentPoints(KeyframeId kf) {

@@ -79,6 +79,15 @@ class LocalMapper {
   /// Finished reconstructions put a "results ready" note in the mapper's inbox so they reach
   /// the map at once (Alg. 2: the mapper drains the results without blocking).
   void SetObjectFrontEnd(objects::ObjectFrontEnd* front_end);
+  /// Called with each keyframe once the mapper is done with it (e.g. to hand it to the
+  /// LoopCloser), in the mapper's thread (sync mode: the caller's). Set before Start().
+  void SetKeyframeDone(std::function<void(map::KeyframeId)> done) {
+    keyframe_done_ = std::move(done);
+  }
+  /// Waits for the keyframe being processed, then holds the mapper until Resume(): the caller
+  /// may move the map (loop correction) without racing local BA. No-op before Start().
+  void PauseAndWait() { inbox_.PauseAndWait(); }
+  void Resume() { inbox_.Resume(); }
   /// How many frames have been tracked so far (for MappingTimes::latency_frames).
   void SetFrameCounter(std::function<int()> frames_done) { frames_done_ = std::move(frames_done); }
   /// Whether the mapper has nothing queued or running (for the tracker's keyframe decision).
@@ -109,6 +118,7 @@ class LocalMapper {
   map::Map* map_;
   objects::ObjectFrontEnd* objects_ = nullptr;
   std::function<int()> frames_done_;
+  std::function<void(map::KeyframeId)> keyframe_done_;
   std::deque<map::PointId> recent_;  // points created lately, checked by CullRecentPoints
   mutable std::mutex times_mutex_;
   std::vector<MappingTimes> times_;

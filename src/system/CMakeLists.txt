@@ -1,1 +1,1 @@
-dspslam_module(system DEPS tracking mapping LIBS Threads::Threads)
+dspslam_module(system DEPS tracking mapping loop LIBS Threads::Threads)

@@ -5,6 +5,10 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include <spdlog/spdlog.h>
+
+#include "core/timing.h"
+
 namespace dspslam::system {
 
 const char* ToString(RunMode mode) {
@@ -31,6 +35,10 @@ void SystemOptions::Check() const {
   mapping.Check();
   if (input_queue_capacity < 1) {
     throw std::invalid_argument("System: input_queue_capacity must be >= 1");
+  }
+  if (loop) {
+    loop->Check();
+    if (!vocabulary) throw std::invalid_argument("System: loop closing needs a vocabulary");
   }
 }
 
@@ -69,6 +77,24 @@ System::System(std::shared_ptr<const camera::CameraModel> camera,
                                                          *options_.objects, fe, &map_);
     mapper_.SetObjectFrontEnd(objects_.get());
   }
+  if (options_.loop) {
+    loop_ = std::make_unique<loop::LoopCloser>(options_.vocabulary, *options_.loop, &map_);
+    if (options_.mode == RunMode::kSync) {
+      // Inline, right after the mapper's keyframe: deterministic, nothing else is running.
+      mapper_.SetKeyframeDone([this](map::KeyframeId kf) {
+        if (std::optional<loop::LoopCorrection> c = loop_->ProcessKeyframe(kf)) ApplyLoop(*c, true);
+      });
+    } else {
+      mapper_.SetKeyframeDone([this](map::KeyframeId kf) { loop_->Push(kf); });
+      // The loop thread only leaves the correction; the tracker thread applies it between
+      // frames (a blocking hand-over could wait on the tracker that waits on the mapper).
+      loop_->SetLoopHandler([this](loop::LoopCorrection c) {
+        std::lock_guard lock(loop_mutex_);
+        pending_loop_ = std::move(c);
+        loop_waiting_ = true;
+      });
+    }
+  }
   mapper_.SetFrameCounter([this] { return frames_done_.load(); });
 }
 
@@ -81,6 +107,7 @@ System::~System() { Stop(); }
 void System::Start() {
   if (options_.mode == RunMode::kSync) return;
   mapper_.Start();
+  if (loop_) loop_->Start();
   tracking_.Start();
 }
 
@@ -144,6 +171,7 @@ void System::Handle(Event event) {
     tracker_.AddScan(std::move(se->scan));
     return;
   }
+  if (loop_waiting_) ApplyPendingLoop(true);
   auto& fe = std::get<FrameEvent>(event);
   if (options_.mode != RunMode::kSync) --frames_waiting_;
   const bool sync = options_.mode == RunMode::kSync;
@@ -177,7 +205,53 @@ void System::Stop() {
   stopped_ = true;
   tracking_.Stop();
   mapper_.Stop();
+  if (loop_) {
+    loop_->Stop();
+    ApplyPendingLoop(false);  // nothing runs any more
+  }
   if (objects_) objects_->Finish();
+}
+
+void System::ApplyPendingLoop(bool rebase_tracker) {
+  std::optional<loop::LoopCorrection> c;
+  {
+    std::lock_guard lock(loop_mutex_);
+    c.swap(pending_loop_);
+    loop_waiting_ = false;
+  }
+  if (!c) return;
+  mapper_.PauseAndWait();
+  ApplyLoop(*c, rebase_tracker);
+  mapper_.Resume();
+  loop_->CorrectionDone();
+}
+
+void System::ApplyLoop(const loop::LoopCorrection& c, bool rebase_tracker) {
+  const core::Timer timer;
+  loop::LoopEvent e;
+  const std::map<map::KeyframeId, geometry::SE3> delta =
+      loop::ApplyLoopCorrection(c, &map_, &e.points_fused);
+  if (rebase_tracker) tracker_.ApplyMapCorrection(delta);
+  e.current_frame = c.current_frame;
+  e.match_frame = c.match_frame;
+  e.inliers = c.inliers;
+  e.correction_m = c.correction_m;
+  e.correction_deg = c.correction_deg;
+  e.detect_ms = c.detect_ms;
+  e.graph_ms = c.graph_ms;
+  e.apply_ms = timer.ElapsedMs();
+  spdlog::info(
+      "loop closed: frame {} ↔ frame {}, {} inliers, moved {:.2f} m / {:.2f}°, {} points "
+      "fused ({:.0f} + {:.0f} + {:.0f} ms)",
+      e.current_frame, e.match_frame, e.inliers, e.correction_m, e.correction_deg, e.points_fused,
+      e.detect_ms, e.graph_ms, e.apply_ms);
+  std::lock_guard lock(loop_mutex_);
+  loops_.push_back(e);
+}
+
+std::vector<loop::LoopEvent> System::Loops() const {
+  std::lock_guard lock(loop_mutex_);
+  return loops_;
 }
 
 std::vector<FrameRecord> System::Frames() const {

@@ -20,6 +20,7 @@
 #include "camera/camera_model.h"
 #include "core/worker_pool.h"
 #include "lidar/lidar_options.h"
+#include "loop/loop_closer.h"
 #include "map/map.h"
 #include "mapping/local_mapper.h"
 #include "tracking/tracker.h"
@@ -38,6 +39,9 @@ struct SystemOptions {
   /// Objects (paper Alg. 1/2): set to map objects (needs LiDAR for the 3D detector).
   std::optional<objects::ObjectsOptions> objects;
   objects::FrontEndOptions front_end;  ///< detector, reconstruction workers (0: SR)
+  /// Loop closing (issue 16): set to run the LoopCloser; needs `vocabulary`.
+  std::optional<loop::LoopOptions> loop;
+  std::shared_ptr<const features::Vocabulary> vocabulary;  ///< place recognition's words
 
   void Check() const;
 };
@@ -88,6 +92,8 @@ class System {
   std::vector<FrameRecord> Frames() const;
   SystemStats Stats() const;
   std::vector<mapping::MappingTimes> MappingTimes() const { return mapper_.times(); }
+  /// The loops closed so far (thread-safe).
+  std::vector<loop::LoopEvent> Loops() const;
   /// The object front end's figures (empty without objects).
   objects::FrontEndStats ObjectStats() const;
   const map::Map& map() const { return map_; }
@@ -109,12 +115,21 @@ class System {
   /// The boxes of the scan nearest the keyframe time, moved to the image time.
   std::optional<std::vector<detect::Detection3D>> BoxesFor(const tracking::TrackResult& r) const;
   void Handle(Event event);
+  /// Applies a verified loop while the tracker is between frames and the mapper is held.
+  void ApplyLoop(const loop::LoopCorrection& correction, bool rebase_tracker);
+  /// Threaded modes: applies the loop the LoopCloser left, if any (tracker thread, or Stop()).
+  void ApplyPendingLoop(bool rebase_tracker);
 
   SystemOptions options_;
   map::Map map_;
   tracking::Tracker tracker_;
   std::unique_ptr<objects::ObjectFrontEnd> objects_;
   mapping::LocalMapper mapper_;
+  std::unique_ptr<loop::LoopCloser> loop_;
+  mutable std::mutex loop_mutex_;
+  std::optional<loop::LoopCorrection> pending_loop_;  ///< guarded by loop_mutex_
+  std::atomic<bool> loop_waiting_{false};             ///< pending_loop_ is set
+  std::vector<loop::LoopEvent> loops_;                ///< guarded by loop_mutex_
   std::atomic<int> frames_waiting_{0};
   std::atomic<int> frames_done_{0};
   std::atomic<int> frames_dropped_{0};

@@ -246,6 +246,14 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   return r;
 }
 
+void Tracker::ApplyMapCorrection(const std::map<map::KeyframeId, SE3>& T_new_old) {
+  auto it = T_new_old.find(reference_);
+  if (it == T_new_old.end() || !last_.valid) return;
+  const SE3& d = it->second;
+  last_.T_world_cam = d * last_.T_world_cam;
+  for (Vec3& p : last_.p_world) p = d * p;
+}
+
 bool Tracker::StartSegment(const FrameInput& input, FrameData* f, const SE3& T_world_cam,
                            TrackResult* r) {
   int usable = 0;

@@ -4,6 +4,7 @@
 // motion-model and local-map tracking with pose-only optimisation, keyframe decision. It runs in
 // whatever thread calls Track() (the System owns that thread); the map is shared with the
 // LocalMapper through the map's own locks.
+#include <map>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -73,6 +74,11 @@ class Tracker {
   /// Tracks one frame. `mapper_idle`: whether local mapping could take a keyframe now (the
   /// keyframe decision inserts more eagerly when it is).
   TrackResult Track(const FrameInput& frame, bool mapper_idle);
+
+  /// A loop correction moved the map (T_new_old per keyframe, Map::ApplyCorrection): the last
+  /// frame moves with the reference keyframe, so the motion model keeps predicting into the
+  /// corrected map. Call between frames.
+  void ApplyMapCorrection(const std::map<map::KeyframeId, geometry::SE3>& T_new_old);
 
   const features::OrbExtractor& extractor() const { return extractor_; }
   const camera::VirtualPinhole& virtual_camera() const { return *virtual_; }

@@ -232,6 +232,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   out.points = sys.map().Points();
   out.objects = sys.map().Objects();
   out.object_stats = sys.ObjectStats();
+  out.loops = sys.Loops();
   if (!options.save_map.empty()) io::WriteMapFile(options.save_map, sys.map().Contents());
   return out;
 }
@@ -287,6 +288,18 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
   j["segments"] = s.segments;
   j["keyframes"] = {{"inserted", s.keyframes_inserted}, {"kept", s.keyframes}};
   j["map_points"] = s.map_points;
+  j["loops"] = ordered_json::array();
+  for (const loop::LoopEvent& e : out.loops) {
+    j["loops"].push_back({{"frame", e.current_frame},
+                          {"match_frame", e.match_frame},
+                          {"inliers", e.inliers},
+                          {"correction_m", e.correction_m},
+                          {"correction_deg", e.correction_deg},
+                          {"points_fused", e.points_fused},
+                          {"detect_ms", e.detect_ms},
+                          {"graph_ms", e.graph_ms},
+                          {"apply_ms", e.apply_ms}});
+  }
   j["wall_s"] = out.wall_s;
   j["fps"] = out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0;
   j["tracking_ms"] = {{"orb", SummaryJson(orb)},

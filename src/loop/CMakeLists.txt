@@ -1,0 +1,1 @@
+dspslam_module(loop DEPS map optim)
