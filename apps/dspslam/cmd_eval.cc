@@ -207,7 +207,7 @@ void AddEvalCommands(CLI::App& app) {
   CLI::App* eval = app.add_subcommand(
       "eval",
       "Evaluate results against ground truth (trajectories: `eval traj`, object maps: `eval "
-      "objects`)");
+      "objects`, loop closures: `eval loops`)");
   eval->require_subcommand(1);
   eval->footer(
       "Run `dspslam eval traj --help` for the trajectory metrics and `dspslam eval objects "
@@ -278,6 +278,7 @@ void AddEvalCommands(CLI::App& app) {
   traj->callback([args] { RunEvalTraj(*args); });
 
   AddEvalObjectsCommand(eval);
+  AddEvalLoopsCommand(eval);
 }
 
 }  // namespace dspslam::cli

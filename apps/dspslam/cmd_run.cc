@@ -37,6 +37,7 @@ struct RunArgs {
   std::vector<std::string> set;  ///< settings overrides, KEY=VALUE
   std::string save_map;
   bool loop_closing = false;
+  std::string blank_frames;  ///< FIRST:COUNT
   std::string vocabulary;
 };
 
@@ -168,6 +169,25 @@ void Run(const RunArgs& args) {
   options.realtime_speed = args.speed;
   options.preload = args.preload;
   options.save_map = args.save_map;
+  if (!args.blank_frames.empty()) {
+    const std::size_t colon = args.blank_frames.find(':');
+    try {
+      if (colon == std::string::npos) throw std::invalid_argument("no colon");
+      std::size_t used = 0;
+      options.blank_first = std::stoi(args.blank_frames.substr(0, colon), &used);
+      if (used != colon) throw std::invalid_argument("first");
+      const std::string count = args.blank_frames.substr(colon + 1);
+      options.blank_count = std::stoi(count, &used);
+      if (used != count.size()) throw std::invalid_argument("count");
+    } catch (const std::exception&) {
+      core::ThrowInputError("--blank-frames " + args.blank_frames,
+                            "expected FIRST:COUNT, two integers, e.g. 250:30");
+    }
+    if (options.blank_first < 0 || options.blank_count < 1) {
+      core::ThrowInputError("--blank-frames " + args.blank_frames,
+                            "FIRST must be >= 0 and COUNT >= 1");
+    }
+  }
   if (args.loop_closing) {
     std::filesystem::path file = args.vocabulary;
     if (file.empty()) {
@@ -247,6 +267,9 @@ void AddRunCommand(CLI::App& app) {
                   "LiDAR depth for keypoints: rectify (keypoints into a virtual pinhole, the "
                   "paper's) or distort (LiDAR points through the lens model)")
       ->capture_default_str();
+  cmd->add_option("--blank-frames", args->blank_frames,
+                  "FIRST:COUNT: feed these camera frames black (a covered lens; tests tracking "
+                  "loss and map merging)");
   cmd->add_flag("--loop-closing", args->loop_closing,
                 "recognise revisited places and close loops (bag of words, PnP check, pose graph)");
   cmd->add_option("--vocabulary", args->vocabulary,

@@ -6,6 +6,8 @@ namespace dspslam::cli {
 
 /// `dspslam eval traj ...` (and later `eval objects`).
 void AddEvalCommands(CLI::App& app);
+/// `dspslam eval loops ...` (cmd_eval_loops.cc), registered by AddEvalCommands.
+void AddEvalLoopsCommand(CLI::App* eval);
 
 /// `dspslam run --sequence DIR | --kitti-raw DIR | --kitti-odometry DIR --out DIR`: SLAM.
 void AddRunCommand(CLI::App& app);

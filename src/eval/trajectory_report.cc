@@ -122,6 +122,9 @@ TrajectoryReport EvaluateTrajectory(const io::Trajectory& gt, const io::Trajecto
   report.gt_displacement_m = displacement(pairs.gt);
   report.est_displacement_m = displacement(pairs.est);
   report.duration_s = static_cast<double>(pairs.t_ns.back() - pairs.t_ns.front()) / 1e9;
+  const geometry::SE3 T_gt_est_start = pairs.gt.front() * pairs.est.front().Inverse();
+  report.end_error_m =
+      (T_gt_est_start * pairs.est.back().translation() - pairs.gt.back().translation()).norm();
   report.ate = ComputeAte(pairs);
   report.rpe = ComputeRpe(pairs, options.rpe);
   report.drift = ComputeKittiDrift(pairs, options.drift);
@@ -147,6 +150,7 @@ Json ToJson(const TrajectoryReport& report) {
                    {"poses", report.est_poses},
                    {"path_length_m", report.est_length_m},
                    {"displacement_m", report.est_displacement_m}};
+  j["end_error_m"] = report.end_error_m;
   j["displacement_ratio"] =
       number_if(report.gt_displacement_m > 0, report.est_displacement_m / report.gt_displacement_m);
   const bool by_time = report.association_mode == AssociationMode::kTimestamp;
@@ -233,6 +237,8 @@ std::string FormatReportTable(const TrajectoryReport& r) {
         r.gt_displacement_m, r.est_displacement_m, r.est_displacement_m / r.gt_displacement_m,
         r.alignment_mode == AlignmentMode::kSim3 ? ", after the Sim3 scale" : "");
   }
+  out += fmt::format("  end point     {:.3f} m off when started at the first ground-truth pose\n",
+                     r.end_error_m);
   const geometry::Sim3& S = r.T_gt_est;
   const geometry::Vec3 w = geometry::LogSO3(S.rotation());
   const double angle = w.norm();

@@ -53,6 +53,9 @@ struct TrajectoryReport {
   double gt_displacement_m = 0;
   double est_displacement_m = 0;
   double duration_s = 0;  ///< ground-truth time span of the associated poses
+  /// End-point error: the last estimated position when the estimate is started at the ground
+  /// truth's first pose (alignment-free; the drift a loop closure removes), metres.
+  double end_error_m = 0;
 
   AteResult ate;
   RpeResult rpe;

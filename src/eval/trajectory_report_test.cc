@@ -119,6 +119,8 @@ TEST(TrajectoryReport, ScaleDriftIsRemovedBySim3ButNotBySe3) {
   EXPECT_NEAR(se3.est_displacement_m / se3.gt_displacement_m, 1.01, 1e-9);
   EXPECT_GT(se3.gt_displacement_m, 10.0);
   EXPECT_NEAR(ToJson(se3)["displacement_ratio"].get<double>(), 1.01, 1e-9);
+  // Started at the first true pose, the end is off by the 1 % of the start-to-end distance.
+  EXPECT_NEAR(se3.end_error_m, 0.01 * se3.gt_displacement_m, 1e-9);
   EXPECT_NEAR(ToJson(se3)["ate"]["rmse_percent_of_path"].get<double>(),
               100.0 * se3.ate.translation_m.rmse / se3.gt_length_m, 1e-12);
   options.alignment = AlignmentMode::kSim3;

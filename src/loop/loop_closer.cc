@@ -98,6 +98,7 @@ double Median(std::vector<double> v) {
 std::map<KeyframeId, SE3> ApplyLoopCorrection(const LoopCorrection& c, map::Map* map,
                                               int* points_fused) {
   std::map<KeyframeId, SE3> delta = map->ApplyCorrection(c.T_world_cam);
+  if (c.merge_from >= 0) map->MergeSegments(c.merge_from, c.merge_into);
   int fused = 0;
   const std::vector<PointId> seen = map->KeyframePoints(c.current);
   for (const auto& [keypoint, point] : c.fusions) {
@@ -157,7 +158,18 @@ std::optional<LoopCorrection> LoopCloser::ProcessKeyframe(KeyframeId id) {
   if (!loop) return std::nullopt;
   loop->detect_ms = timer.ElapsedMs();
   const core::Timer graph;
-  SolvePoseGraph(*kf, &*loop);
+  const std::optional<map::Keyframe> match = map_->GetKeyframe(loop->match);
+  if (match && match->segment != kf->segment) {
+    // Map merge: the whole current segment moves rigidly with its verified keyframe.
+    loop->merge_from = kf->segment;
+    loop->merge_into = match->segment;
+    const SE3 T_new_old = loop->T_world_cam.at(id) * kf->T_world_cam.Inverse();
+    for (const auto& [k, T] : map_->KeyframePoses(kf->segment)) {
+      loop->T_world_cam[k] = T_new_old * T;
+    }
+  } else {
+    SolvePoseGraph(*kf, &*loop);
+  }
   loop->graph_ms = graph.ElapsedMs();
   groups_.clear();  // the next loop starts its consistency from scratch
   cooldown_ = options_.cooldown_keyframes;
@@ -188,7 +200,10 @@ std::vector<KeyframeId> LoopCloser::Candidates(const map::Keyframe& kf,
       database_.Erase(c.id);  // culled by the mapper
       continue;
     }
-    if (ck->segment != kf.segment || (kf.t_ns - ck->t_ns) * 1e-9 < options_.min_gap_s) continue;
+    // Within a segment, a revisit must be older than the gap; an older segment (the map from
+    // before a tracking loss) is another map, to be merged as soon as it is recognised.
+    if (ck->segment > kf.segment) continue;
+    if (ck->segment == kf.segment && (kf.t_ns - ck->t_ns) * 1e-9 < options_.min_gap_s) continue;
     Group g;
     g.members.insert(c.id);
     for (const auto& [n, shared] : map_->Covisible(c.id, options_.group_size, 1)) {
@@ -260,8 +275,10 @@ std::optional<LoopCorrection> LoopCloser::Verify(const map::Keyframe& kf, Keyfra
   c.current = kf.id;
   c.match = candidate;
   c.current_frame = kf.frame_index;
+  c.current_t_ns = kf.t_ns;
   if (std::optional<map::Keyframe> ck = map_->GetKeyframe(candidate)) {
     c.match_frame = ck->frame_index;
+    c.match_t_ns = ck->t_ns;
   }
   c.matches = static_cast<int>(points.size());
   c.inliers = static_cast<int>(r->inliers.size());

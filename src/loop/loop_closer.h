@@ -15,6 +15,7 @@
 // the correction is handed to the owner (System), which applies it while tracking and local
 // mapping are between frames and keyframes, so nothing optimises against a half-moved map.
 #include <atomic>
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
@@ -58,12 +59,16 @@ struct LoopOptions {
 struct LoopCorrection {
   map::KeyframeId current = map::kNoId;
   map::KeyframeId match = map::kNoId;
-  int current_frame = 0, match_frame = 0;  ///< their camera frame indices
+  int current_frame = 0, match_frame = 0;    ///< their camera frame indices
+  int64_t current_t_ns = 0, match_t_ns = 0;  ///< and times
   int matches = 0, inliers = 0;
   double depth_error_m = 0;  ///< median of the inliers with LiDAR depth
   double correction_m = 0;   ///< how far the current keyframe moves
   double correction_deg = 0;
   std::map<map::KeyframeId, geometry::SE3> T_world_cam;  ///< new poses (pose graph solution)
+  /// Map merge (the match is in an older segment, e.g. from before a tracking loss): the
+  /// current segment moves rigidly onto it and joins it. -1: a loop within one segment.
+  int merge_from = -1, merge_into = -1;
   /// Loop inliers: (current keyframe's keypoint, the old map point it saw).
   std::vector<std::pair<int, map::PointId>> fusions;
   double detect_ms = 0, graph_ms = 0;  ///< place recognition + check, pose graph
@@ -72,10 +77,13 @@ struct LoopCorrection {
 /// Statistics of one closed loop (stats.json).
 struct LoopEvent {
   int current_frame = 0, match_frame = 0;
+  bool merge = false;  ///< joined two map segments
+  int64_t current_t_ns = 0, match_t_ns = 0;
   int inliers = 0;
   double correction_m = 0, correction_deg = 0;
   double detect_ms = 0, graph_ms = 0, apply_ms = 0;
   int points_fused = 0;
+  int objects_merged = 0;  ///< duplicates the revisit had created, merged after the correction
 };
 
 /// Applies a correction to the map: poses (Map::ApplyCorrection) and fused points. Returns the

@@ -603,6 +603,26 @@ bool Map::FusePoints(PointId keep, PointId drop) {
   return true;
 }
 
+void Map::MergeSegments(int from, int into) {
+  std::lock_guard lock(mutex_);
+  if (from == into) return;
+  for (auto& [id, kf] : keyframes_) {
+    if (kf.segment == from) kf.segment = into;
+  }
+  for (auto& [id, p] : points_) {
+    if (p.segment == from) p.segment = into;
+  }
+  for (auto& [id, o] : objects_) {
+    if (o.segment == from) o.segment = into;
+  }
+  segment_roots_.erase(from);
+}
+
+int Map::num_segments() const {
+  std::lock_guard lock(mutex_);
+  return static_cast<int>(segment_roots_.size());
+}
+
 ObjectId Map::AddObject(MapObject object) {
   std::lock_guard lock(mutex_);
   object.id = next_object_++;

@@ -162,6 +162,11 @@ class Map {
   /// (skipping keyframes that already see `keep`), then `drop` is erased. False when either is
   /// missing or they are the same point.
   bool FusePoints(PointId keep, PointId drop);
+  /// Map merge: every keyframe, point and object of segment `from` joins segment `into` (after
+  /// ApplyCorrection has put `from` into `into`'s frame).
+  void MergeSegments(int from, int into);
+  /// Segments that still have keyframes.
+  int num_segments() const;
 
   // ---- objects -----------------------------------------------------------------------------
   /// Inserts an object (its id is assigned) and returns the id.

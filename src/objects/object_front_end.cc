@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <numbers>
+#include <set>
 #include <stdexcept>
 
 #include <spdlog/spdlog.h>
@@ -548,6 +549,68 @@ int ObjectFrontEnd::IntegrateResults() {
   std::lock_guard lock(stats_mutex_);
   if (!stats_.object_latency_ms.empty()) stats_.object_latency_ms.back() += timer.ElapsedMs();
   return applied;
+}
+
+void ObjectFrontEnd::OnMapCorrected(const std::map<map::KeyframeId, SE3>& T_new_old) {
+  for (auto& [id, rec] : records_) {
+    auto d = T_new_old.find(rec.ref_keyframe);
+    if (d == T_new_old.end()) {
+      const std::optional<map::MapObject> o = map_->GetObject(id);
+      if (!o) continue;
+      for (const map::ObjectObservation& ob : o->observations) {
+        if ((d = T_new_old.find(ob.keyframe)) != T_new_old.end()) break;
+      }
+      if (d == T_new_old.end()) continue;
+    }
+    for (auto& [T_world_cam, seen] : rec.views) T_world_cam = d->second * T_world_cam;
+    rec.T_world_ref = d->second * rec.T_world_ref;
+    rec.velocity = d->second.rotation() * rec.velocity;
+  }
+}
+
+int ObjectFrontEnd::MergeDuplicates() {
+  const std::vector<map::MapObject> objects = map_->Objects();  // ascending id: older first
+  std::set<map::ObjectId> gone;
+  int merged = 0;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const map::MapObject& keep = objects[i];
+    if (keep.moving || gone.count(keep.id) || !registry_.Find(keep.cls)) continue;
+    const double radius = 0.5 * registry_.AssociationRadius(keep.cls);
+    const Vec3 up = keep.T_world_obj.rotation().col(2);  // object z is up (DESIGN §5)
+    for (std::size_t j = i + 1; j < objects.size(); ++j) {
+      const map::MapObject& dup = objects[j];
+      if (dup.moving || dup.cls != keep.cls || gone.count(dup.id)) continue;
+      if (GroundPlaneDistance(keep.T_world_obj.translation(), dup.T_world_obj.translation(), up) >
+          radius) {
+        continue;
+      }
+      map_->EditObject(keep.id, [&](map::MapObject& o) {
+        for (const map::ObjectObservation& ob : dup.observations) {
+          const bool known = std::any_of(o.observations.begin(), o.observations.end(),
+                                         [&](const auto& x) { return x.keyframe == ob.keyframe; });
+          if (!known) o.observations.push_back(ob);
+        }
+        std::sort(o.observations.begin(), o.observations.end(),
+                  [](const auto& a, const auto& b) { return a.frame_index < b.frame_index; });
+      });
+      map_->EraseObject(dup.id);
+      gone.insert(dup.id);
+      // The views of both passes refit the shape at the next observation.
+      ObjectRecord& k = records_[keep.id];
+      if (auto d = records_.find(dup.id); d != records_.end()) {
+        for (auto& view : d->second.views) k.views.push_back(std::move(view));
+        while (static_cast<int>(k.views.size()) > options_.max_views) k.views.pop_front();
+        k.last_frame = std::max(k.last_frame, d->second.last_frame);
+        records_.erase(d);
+      }
+      k.multi_view_fitted = false;
+      k.observations_since_task = options_.refine_every;
+      ++merged;
+    }
+  }
+  std::lock_guard lock(stats_mutex_);
+  stats_.merged += merged;
+  return merged;
 }
 
 void ObjectFrontEnd::Finish() {

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -110,6 +111,7 @@ struct FrontEndStats {
   /// LiDAR points the keyframe brought (KeyframeObjectsInput::points_cam), per keyframe.
   std::vector<double> keyframe_points;
   int keyframes = 0, candidates = 0, created = 0, associated = 0, reconstructions = 0, culled = 0;
+  int merged = 0;            ///< duplicates merged after loops
   int refinement_tasks = 0;  ///< tasks that refine the pose with the code fixed (the rest fit both)
   // Ablation counts, from the source ids detections carry (the simulator's object ids; 0 when
   // unknown): 2D–3D pairs whose box and mask belong to different objects, and associations of a
@@ -134,6 +136,16 @@ class ObjectFrontEnd {
   }
   /// Waits for every task, integrates everything, stops the workers.
   void Finish();
+
+  /// A loop correction moved the map (T_new_old per keyframe, map::Map::ApplyCorrection): the
+  /// objects' recent views and reference cameras move with their keyframes, so reconstructions
+  /// still running land in the corrected map. Call while the mapper is held.
+  void OnMapCorrected(const std::map<map::KeyframeId, geometry::SE3>& T_new_old);
+  /// The paper's global re-association after a loop: objects of one class whose centres are
+  /// within half the class's association radius r_c on the ground are one object seen twice
+  /// (before and after the revisit). The older keeps the other's observations and views and is
+  /// refitted at its next observation; the other is erased. Returns how many were merged.
+  int MergeDuplicates();
 
   FrontEndStats stats() const;
   const ClassRegistry& registry() const { return registry_; }

@@ -231,9 +231,18 @@ void System::ApplyLoop(const loop::LoopCorrection& c, bool rebase_tracker) {
   loop::LoopEvent e;
   const std::map<map::KeyframeId, geometry::SE3> delta =
       loop::ApplyLoopCorrection(c, &map_, &e.points_fused);
-  if (rebase_tracker) tracker_.ApplyMapCorrection(delta);
+  std::optional<std::pair<int, int>> merged;
+  if (c.merge_from >= 0) merged = std::make_pair(c.merge_from, c.merge_into);
+  if (rebase_tracker) tracker_.ApplyMapCorrection(delta, merged);
+  e.merge = merged.has_value();
+  if (objects_) {
+    objects_->OnMapCorrected(delta);
+    e.objects_merged = objects_->MergeDuplicates();
+  }
   e.current_frame = c.current_frame;
   e.match_frame = c.match_frame;
+  e.current_t_ns = c.current_t_ns;
+  e.match_t_ns = c.match_t_ns;
   e.inliers = c.inliers;
   e.correction_m = c.correction_m;
   e.correction_deg = c.correction_deg;
@@ -241,10 +250,11 @@ void System::ApplyLoop(const loop::LoopCorrection& c, bool rebase_tracker) {
   e.graph_ms = c.graph_ms;
   e.apply_ms = timer.ElapsedMs();
   spdlog::info(
-      "loop closed: frame {} ↔ frame {}, {} inliers, moved {:.2f} m / {:.2f}°, {} points "
-      "fused ({:.0f} + {:.0f} + {:.0f} ms)",
-      e.current_frame, e.match_frame, e.inliers, e.correction_m, e.correction_deg, e.points_fused,
-      e.detect_ms, e.graph_ms, e.apply_ms);
+      "{}: frame {} ↔ frame {}, {} inliers, moved {:.2f} m / {:.2f}°, {} points fused, {} "
+      "objects merged ({:.0f} + {:.0f} + {:.0f} ms)",
+      e.merge ? "map segments merged" : "loop closed", e.current_frame, e.match_frame, e.inliers,
+      e.correction_m, e.correction_deg, e.points_fused, e.objects_merged, e.detect_ms, e.graph_ms,
+      e.apply_ms);
   std::lock_guard lock(loop_mutex_);
   loops_.push_back(e);
 }
@@ -292,6 +302,7 @@ SystemStats System::Stats() const {
   s.keyframes = map_.num_keyframes();
   s.keyframes_inserted = map_.keyframes_inserted();
   s.map_points = map_.num_points();
+  s.map_segments = map_.num_segments();
   return s;
 }
 

@@ -62,7 +62,8 @@ struct SystemStats {
   int frames_tracked = 0;  ///< state ok or new segment
   int frames_lost = 0;     ///< state lost
   int frames_not_initialised = 0;
-  int segments = 0;
+  int segments = 0;      ///< map segments started (tracking losses + 1)
+  int map_segments = 0;  ///< segments left in the map at the end (merges join them)
   int keyframes = 0, keyframes_inserted = 0, map_points = 0;
 };
 

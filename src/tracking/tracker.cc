@@ -212,7 +212,7 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
     // sweep away from the image time (tens of centimetres at driving speed). Now that this
     // frame's depth is motion-compensated, start the segment again from it, in the same place.
     map_->EraseSegment(segment_);
-    --segment_;
+    --next_segment_;  // the same segment id again
     StartSegment(input, &f, f.T_world_cam, &r);
     r.state = TrackingState::kOk;
     r.times.total_ms = total.ElapsedMs();
@@ -246,7 +246,9 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   return r;
 }
 
-void Tracker::ApplyMapCorrection(const std::map<map::KeyframeId, SE3>& T_new_old) {
+void Tracker::ApplyMapCorrection(const std::map<map::KeyframeId, SE3>& T_new_old,
+                                 std::optional<std::pair<int, int>> merged) {
+  if (merged && segment_ == merged->first) segment_ = merged->second;
   auto it = T_new_old.find(reference_);
   if (it == T_new_old.end() || !last_.valid) return;
   const SE3& d = it->second;
@@ -261,7 +263,7 @@ bool Tracker::StartSegment(const FrameInput& input, FrameData* f, const SE3& T_w
     if (f->DepthPoint(i) && !f->movable[i]) ++usable;
   }
   if (usable < options_.min_init_depth_points) return false;
-  ++segment_;
+  segment_ = next_segment_++;
   provisional_ = !f->deskewed;
   std::fill(f->matched.begin(), f->matched.end(), false);
   std::fill(f->points.begin(), f->points.end(), kNoId);

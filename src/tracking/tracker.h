@@ -77,8 +77,10 @@ class Tracker {
 
   /// A loop correction moved the map (T_new_old per keyframe, Map::ApplyCorrection): the last
   /// frame moves with the reference keyframe, so the motion model keeps predicting into the
-  /// corrected map. Call between frames.
-  void ApplyMapCorrection(const std::map<map::KeyframeId, geometry::SE3>& T_new_old);
+  /// corrected map. `merged` (from, into): segment `from` became part of `into` (map merge), and
+  /// tracking goes on in `into`. Call between frames.
+  void ApplyMapCorrection(const std::map<map::KeyframeId, geometry::SE3>& T_new_old,
+                          std::optional<std::pair<int, int>> merged = std::nullopt);
 
   const features::OrbExtractor& extractor() const { return extractor_; }
   const camera::VirtualPinhole& virtual_camera() const { return *virtual_; }
@@ -119,7 +121,8 @@ class Tracker {
   lidar::DepthAssociator depth_;
   std::optional<lidar::ScanBuffer> scans_;
 
-  int segment_ = -1;
+  int segment_ = -1;      // the segment being tracked (-1: none yet)
+  int next_segment_ = 0;  // id of the next new segment (merged ones are never reused)
   LastFrame last_;
   lidar::CameraMotion motion_;  // body twist per second from the last two tracked frames
   bool motion_known_ = false;   // motion_ was estimated (not the initial zero)

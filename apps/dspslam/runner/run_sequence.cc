@@ -168,6 +168,10 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     input.index = pending->index;
     input.t_ns = pending->t_ns;
     input.image = std::move(pending->image);
+    if (input.index >= options.blank_first &&
+        input.index < options.blank_first + options.blank_count) {
+      input.image = cv::Mat::zeros(input.image.size(), input.image.type());  // a covered lens
+    }
     // Files win over the segmenter, for the front end and the movable masks alike.
     const std::vector<detect::Detection2D> segmented =
         segmenter ? segmenter->Detect(input.image) : std::vector<detect::Detection2D>{};
@@ -286,16 +290,22 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                  {"not_initialised", s.frames_not_initialised},
                  {"new_segments", new_segments}};
   j["segments"] = s.segments;
+  j["map_segments"] = s.map_segments;
   j["keyframes"] = {{"inserted", s.keyframes_inserted}, {"kept", s.keyframes}};
   j["map_points"] = s.map_points;
+  j["loops_closed"] = out.loops.size();
   j["loops"] = ordered_json::array();
   for (const loop::LoopEvent& e : out.loops) {
     j["loops"].push_back({{"frame", e.current_frame},
                           {"match_frame", e.match_frame},
+                          {"merge", e.merge},
+                          {"t_s", static_cast<double>(e.current_t_ns) * 1e-9},
+                          {"match_t_s", static_cast<double>(e.match_t_ns) * 1e-9},
                           {"inliers", e.inliers},
                           {"correction_m", e.correction_m},
                           {"correction_deg", e.correction_deg},
                           {"points_fused", e.points_fused},
+                          {"objects_merged", e.objects_merged},
                           {"detect_ms", e.detect_ms},
                           {"graph_ms", e.graph_ms},
                           {"apply_ms", e.apply_ms}});

@@ -42,6 +42,11 @@ struct RunOptions {
   /// Classes whose masks count as movable.
   std::vector<std::string> movable_classes = {"car",     "bus",        "truck", "motorcycle",
                                               "bicycle", "pedestrian", "person"};
+  /// Camera frames blank_first .. blank_first + blank_count − 1 are fed black (a covered or
+  /// failed camera; LiDAR goes on): the robustness test of tracking loss, relocalisation and map
+  /// merging. blank_count 0: none.
+  int blank_first = 0;
+  int blank_count = 0;
   /// Where to save the map at the end (io/map_file, `.dspmap`); empty: not saved.
   std::filesystem::path save_map;
   /// Called about every 10 frames and at the end with (frames done, frames total).
