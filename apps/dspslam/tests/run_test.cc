@@ -14,8 +14,10 @@
 #include "camera/camera_model.h"
 #include "core/error.h"
 #include "eval/lidar_odometry.h"
+#include "eval/loop_metrics.h"
 #include "eval/object_metrics.h"
 #include "eval/trajectory_report.h"
+#include "features/vocabulary.h"
 #include "io/map_file.h"
 #include "io/trajectory_io.h"
 #include "runner/run_sequence.h"
@@ -31,13 +33,16 @@ namespace {
 
 // Simulated sequences shared by the tests of this file (generation takes seconds): the tiny
 // preset, and the first seconds of the demo (pinhole) and fisheye presets.
-std::filesystem::path SimSequence(const std::string& preset, double duration_s = -1, int seed = 0) {
+std::filesystem::path SimSequence(const std::string& preset, double duration_s = -1, int seed = 0,
+                                  int realism = 0) {
   static testing::TempDir dir;
   static std::map<std::string, std::filesystem::path> made;
   if (seed == 0) seed = preset == "tiny" ? 7 : 1;
-  const std::string key = preset + "_" + std::to_string(duration_s) + "_" + std::to_string(seed);
+  const std::string key = preset + "_" + std::to_string(duration_s) + "_" + std::to_string(seed) +
+                          "_r" + std::to_string(realism);
   if (auto it = made.find(key); it != made.end()) return it->second;
   sim::SimOptions o = sim::MakePreset(preset, seed);
+  if (realism > 0) sim::ApplyRealism(&o, realism);
   if (duration_s > 0) o.duration_s = duration_s;
   o.threads = 2;
   const std::filesystem::path out = dir.path() / key;
@@ -193,6 +198,55 @@ TEST(RunSequence, QueueComesOutShortWithoutMovableMasksOnly) {
   EXPECT_NEAR(with_masks, 1.0, 0.03);
   EXPECT_LT(without, 0.95);
   EXPECT_LT(without, with_masks - 0.1);
+}
+
+// Loop closing on the loop preset (420 m, ends where it started) at realism 1, seed 1 (the seed
+// the loop closer's thresholds were set on), sync mode: the revisit is recognised, the loop is
+// true, and the correction takes the drift out; then the same drive with 3 s of black frames in
+// the middle: the segment started after the gap is merged into the first at the revisit.
+TEST(RunSequence, LoopClosingRemovesTheDriftAndMergesASegmentAfterAGap) {
+  const std::filesystem::path root = SimSequence("loop", -1, 1, 1);
+  std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
+  const io::Trajectory& gt = *seq->info().groundtruth;
+  const auto vocabulary = std::make_shared<const features::Vocabulary>(
+      features::Vocabulary::Load(testing::SourceDir() / "models" / "orb_vocabulary.dbow"));
+  const auto run = [&](bool loops, int blank_count) {
+    runner::RunOptions options;
+    options.system.mode = system::RunMode::kSync;
+    if (loops) {
+      options.system.loop = loop::LoopOptions{};
+      options.system.vocabulary = vocabulary;
+    }
+    options.blank_first = 250;
+    options.blank_count = blank_count;
+    return runner::RunSequence(*seq, seq->info().settings, options);
+  };
+  const auto report = [&](const runner::RunOutput& out) {
+    return eval::EvaluateTrajectory(gt, runner::TrackedTrajectory(out));
+  };
+  const runner::RunOutput plain = run(false, 0), closed = run(true, 0), gap = run(true, 30);
+  const eval::TrajectoryReport a = report(plain), b = report(closed), c = report(gap);
+  std::printf(
+      "loop r1: ATE %.3f -> %.3f m, end %.3f -> %.3f m, %zu loop(s); with a 3 s gap: "
+      "ATE %.3f m, end %.3f m, %d map segment(s)\n",
+      a.ate.translation_m.rmse, b.ate.translation_m.rmse, a.end_error_m, b.end_error_m,
+      closed.loops.size(), c.ate.translation_m.rmse, c.end_error_m, gap.stats.map_segments);
+  ASSERT_GE(closed.loops.size(), 1u);
+  std::vector<eval::LoopTimes> times;
+  for (const loop::LoopEvent& e : closed.loops) {
+    times.push_back({e.current_t_ns * 1e-9, e.match_t_ns * 1e-9});
+  }
+  const eval::LoopReport loops = eval::EvaluateLoops(gt, times);
+  EXPECT_EQ(loops.false_loops, 0);
+  EXPECT_EQ(loops.same_direction_detected, loops.same_direction);
+  EXPECT_LT(b.ate.translation_m.rmse, 0.6 * a.ate.translation_m.rmse);
+  EXPECT_LT(b.end_error_m, 0.5 * a.end_error_m);
+  // The gap: two segments tracked, one left in the map, and about as good as without the gap.
+  EXPECT_EQ(gap.stats.segments, 2);
+  EXPECT_EQ(gap.stats.map_segments, 1);
+  ASSERT_FALSE(gap.loops.empty());
+  EXPECT_TRUE(gap.loops.front().merge);
+  EXPECT_LT(c.ate.translation_m.rmse, 2.0 * b.ate.translation_m.rmse);
 }
 
 TEST(RunSequence, WritesOutputs) {
