@@ -37,6 +37,8 @@ struct RunArgs {
   std::vector<std::string> set;  ///< settings overrides, KEY=VALUE
   std::string save_map;
   bool loop_closing = false;
+  bool localize_only = false;
+  std::string load_map;
   std::string blank_frames;  ///< FIRST:COUNT
   std::string vocabulary;
 };
@@ -188,7 +190,7 @@ void Run(const RunArgs& args) {
                             "FIRST must be >= 0 and COUNT >= 1");
     }
   }
-  if (args.loop_closing) {
+  if (args.loop_closing || args.localize_only) {
     std::filesystem::path file = args.vocabulary;
     if (file.empty()) {
       for (const std::filesystem::path& root :
@@ -206,11 +208,22 @@ void Run(const RunArgs& args) {
     }
     options.system.vocabulary =
         std::make_shared<const features::Vocabulary>(features::Vocabulary::Load(file));
-    options.system.loop = loop::LoopOptions{};
-    spdlog::info("loop closing with the vocabulary {} ({} words)", file.string(),
+    if (args.loop_closing) options.system.loop = loop::LoopOptions{};
+    spdlog::info("place recognition with the vocabulary {} ({} words)", file.string(),
                  options.system.vocabulary->num_words());
   } else if (!args.vocabulary.empty()) {
-    core::ThrowInputError("--vocabulary", "needs --loop-closing");
+    core::ThrowInputError("--vocabulary", "needs --loop-closing or --localize-only");
+  }
+  if (!args.load_map.empty()) {
+    options.load_map = args.load_map;
+    spdlog::info("starting from the map {}", args.load_map);
+  }
+  if (args.localize_only) {
+    if (args.load_map.empty()) core::ThrowInputError("--localize-only", "needs --load-map FILE");
+    if (args.loop_closing) {
+      core::ThrowInputError("--localize-only", "does not change the map: no --loop-closing");
+    }
+    options.system.tracking.localize_only = true;
   }
   if (!args.quiet) options.progress = PrintProgress;
   spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
@@ -270,6 +283,11 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--blank-frames", args->blank_frames,
                   "FIRST:COUNT: feed these camera frames black (a covered lens; tests tracking "
                   "loss and map merging)");
+  cmd->add_option("--load-map", args->load_map,
+                  "start from a map saved with --save-map (the run relocalises in it)");
+  cmd->add_flag("--localize-only", args->localize_only,
+                "with --load-map: track against the map without changing it (no keyframes, no "
+                "new segments; lost frames relocalise)");
   cmd->add_flag("--loop-closing", args->loop_closing,
                 "recognise revisited places and close loops (bag of words, PnP check, pose graph)");
   cmd->add_option("--vocabulary", args->vocabulary,

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "core/timing.h"
-#include "features/matcher.h"
+#include "features/bow_matching.h"
 
 namespace dspslam::loop {
 
@@ -45,48 +45,6 @@ core::WorkerPoolOptions WorkerOptions(const LoopOptions& options) {
   return o;
 }
 
-// Keypoints of `a` matched to the map points of keyframe `b`, comparing only features under the
-// same vocabulary node (ORB-SLAM's search by BoW): best distance ≤ max_hamming, ratio test, each
-// point once (the closer keypoint wins). Returns (keypoint of a, point id).
-std::vector<std::pair<int, PointId>> MatchByWords(const map::Keyframe& a,
-                                                  const features::FeatureVector& fa,
-                                                  const map::Keyframe& b,
-                                                  const features::FeatureVector& fb,
-                                                  const LoopOptions& o) {
-  std::map<PointId, std::pair<int, int>> best;  // point → (distance, keypoint of a)
-  for (auto ia = fa.begin(), ib = fb.begin(); ia != fa.end() && ib != fb.end();) {
-    if (ia->first < ib->first) {
-      ++ia;
-    } else if (ib->first < ia->first) {
-      ++ib;
-    } else {
-      for (int i : ia->second) {
-        int d1 = 257, d2 = 257, j1 = -1;
-        for (int j : ib->second) {
-          if (b.points[j] == kNoId) continue;
-          const int d =
-              features::HammingDistance(a.features.descriptor(i), b.features.descriptor(j));
-          if (d < d1) {
-            d2 = d1;
-            d1 = d;
-            j1 = j;
-          } else if (d < d2) {
-            d2 = d;
-          }
-        }
-        if (j1 < 0 || d1 > o.max_hamming || d1 >= o.match_ratio * d2) continue;
-        auto [it, fresh] = best.try_emplace(b.points[j1], d1, i);
-        if (!fresh && d1 < it->second.first) it->second = {d1, i};
-      }
-      ++ia;
-      ++ib;
-    }
-  }
-  std::vector<std::pair<int, PointId>> out;
-  for (const auto& [point, di] : best) out.emplace_back(di.second, point);
-  return out;
-}
-
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -117,10 +75,11 @@ std::map<KeyframeId, SE3> ApplyLoopCorrection(const LoopCorrection& c, map::Map*
 }
 
 LoopCloser::LoopCloser(std::shared_ptr<const features::Vocabulary> vocabulary,
-                       const LoopOptions& options, map::Map* map)
+                       const LoopOptions& options, map::Map* map, map::KeyframeDatabase* database)
     : vocabulary_(std::move(vocabulary)),
       options_(options),
       map_(map),
+      database_(database),
       worker_(WorkerOptions(options), [this](KeyframeId kf) {
         if (std::optional<LoopCorrection> c = ProcessKeyframe(kf); c && on_loop_) {
           correction_pending_ = true;
@@ -154,7 +113,7 @@ std::optional<LoopCorrection> LoopCloser::ProcessKeyframe(KeyframeId id) {
       if ((loop = Verify(*kf, candidate))) break;
     }
   }
-  database_.Add(id, bow);
+  database_->Add(id, bow);
   if (!loop) return std::nullopt;
   loop->detect_ms = timer.ElapsedMs();
   const core::Timer graph;
@@ -186,7 +145,7 @@ std::vector<KeyframeId> LoopCloser::Candidates(const map::Keyframe& kf,
   double min_neighbour = 1.0;
   for (const auto& [n, shared] : map_->Covisible(kf.id, 1 << 20, 1)) {
     q.exclude.insert(n);
-    if (std::optional<features::BowVector> nb = database_.Get(n)) {
+    if (std::optional<features::BowVector> nb = database_->Get(n)) {
       min_neighbour = std::min(min_neighbour, features::Vocabulary::Score(bow, *nb));
     }
   }
@@ -194,10 +153,10 @@ std::vector<KeyframeId> LoopCloser::Candidates(const map::Keyframe& kf,
   q.min_score = min_neighbour < 1.0 ? min_neighbour : 0.0;
   std::vector<Group> groups;
   std::vector<KeyframeId> accepted;
-  for (const map::KeyframeCandidate& c : database_.Query(bow, q)) {
+  for (const map::KeyframeCandidate& c : database_->Query(bow, q)) {
     const std::optional<map::Keyframe> ck = map_->GetKeyframe(c.id);
     if (!ck) {
-      database_.Erase(c.id);  // culled by the mapper
+      database_->Erase(c.id);  // culled by the mapper
       continue;
     }
     // Within a segment, a revisit must be older than the gap; an older segment (the map from
@@ -235,7 +194,11 @@ std::optional<LoopCorrection> LoopCloser::Verify(const map::Keyframe& kf, Keyfra
     if (!sk) continue;
     features::FeatureVector fs;
     vocabulary_->Transform(sk->features.descriptors, &fs);
-    for (const auto& [i, p] : MatchByWords(kf, fk, *sk, fs, options_)) {
+    std::vector<bool> has_point(sk->points.size());
+    for (std::size_t j = 0; j < has_point.size(); ++j) has_point[j] = sk->points[j] != kNoId;
+    for (const auto& [i, j] : features::MatchByWords(kf.features, fk, sk->features, fs, has_point,
+                                                     options_.max_hamming, options_.match_ratio)) {
+      const PointId p = sk->points[j];
       if (!matched.count(i) && used.insert(p).second) matched.emplace(i, p);
     }
   }

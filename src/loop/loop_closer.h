@@ -93,9 +93,10 @@ std::map<map::KeyframeId, geometry::SE3> ApplyLoopCorrection(const LoopCorrectio
 
 class LoopCloser {
  public:
-  /// `map` must outlive the loop closer.
+  /// `map` and `database` (the keyframes' words; the loop closer adds each keyframe it
+  /// processes, the tracker's relocalisation reads it) must outlive the loop closer.
   LoopCloser(std::shared_ptr<const features::Vocabulary> vocabulary, const LoopOptions& options,
-             map::Map* map);
+             map::Map* map, map::KeyframeDatabase* database);
   ~LoopCloser();
   LoopCloser(const LoopCloser&) = delete;
   LoopCloser& operator=(const LoopCloser&) = delete;
@@ -127,7 +128,7 @@ class LoopCloser {
   std::shared_ptr<const features::Vocabulary> vocabulary_;
   LoopOptions options_;
   map::Map* map_;
-  map::KeyframeDatabase database_;
+  map::KeyframeDatabase* database_;
   std::vector<Group> groups_;  // consistent groups of the previous keyframe
   int cooldown_ = 0;
   std::atomic<bool> correction_pending_{false};

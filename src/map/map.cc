@@ -618,6 +618,11 @@ void Map::MergeSegments(int from, int into) {
   segment_roots_.erase(from);
 }
 
+int Map::max_segment() const {
+  std::lock_guard lock(mutex_);
+  return segment_roots_.empty() ? -1 : segment_roots_.rbegin()->first;
+}
+
 int Map::num_segments() const {
   std::lock_guard lock(mutex_);
   return static_cast<int>(segment_roots_.size());

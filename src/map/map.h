@@ -167,6 +167,8 @@ class Map {
   void MergeSegments(int from, int into);
   /// Segments that still have keyframes.
   int num_segments() const;
+  /// The highest segment id of a live keyframe, -1 for an empty map.
+  int max_segment() const;
 
   // ---- objects -----------------------------------------------------------------------------
   /// Inserts an object (its id is assigned) and returns the id.

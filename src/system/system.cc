@@ -40,6 +40,10 @@ void SystemOptions::Check() const {
     loop->Check();
     if (!vocabulary) throw std::invalid_argument("System: loop closing needs a vocabulary");
   }
+  if (tracking.localize_only && !vocabulary) {
+    throw std::invalid_argument(
+        "System: localize-only tracking needs a vocabulary (relocalisation)");
+  }
 }
 
 static map::MapOptions MapOptionsFor(const SystemOptions& o) {
@@ -47,6 +51,13 @@ static map::MapOptions MapOptionsFor(const SystemOptions& o) {
   m.scale_factor = o.tracking.orb.scale_factor;
   m.num_levels = o.tracking.orb.num_levels;
   return m;
+}
+
+static map::MapContents InitialMap(const SystemOptions& o, std::optional<map::MapContents> loaded) {
+  if (loaded) return std::move(*loaded);
+  map::MapContents c;
+  c.options = MapOptionsFor(o);
+  return c;
 }
 
 namespace {
@@ -62,9 +73,10 @@ core::WorkerPoolOptions TrackingLoopOptions(const SystemOptions& options) {
 }  // namespace
 
 System::System(std::shared_ptr<const camera::CameraModel> camera,
-               std::optional<lidar::LidarOptions> lidar, const SystemOptions& options)
+               std::optional<lidar::LidarOptions> lidar, const SystemOptions& options,
+               std::optional<map::MapContents> initial_map)
     : options_(options),
-      map_(MapOptionsFor(options)),
+      map_(InitialMap(options, std::move(initial_map))),
       tracker_(camera, lidar, options.tracking, &map_),
       mapper_(camera, options.mapping, &map_),
       tracking_(TrackingLoopOptions(options), [this](Event event) { Handle(std::move(event)); }) {
@@ -77,8 +89,16 @@ System::System(std::shared_ptr<const camera::CameraModel> camera,
                                                          *options_.objects, fe, &map_);
     mapper_.SetObjectFrontEnd(objects_.get());
   }
-  if (options_.loop) {
-    loop_ = std::make_unique<loop::LoopCloser>(options_.vocabulary, *options_.loop, &map_);
+  if (options_.vocabulary) {
+    // The words of a loaded map's keyframes; new keyframes are added by the loop closer.
+    for (const map::Keyframe& kf : map_.Keyframes()) {
+      database_.Add(kf.id, options_.vocabulary->Transform(kf.features.descriptors));
+    }
+    tracker_.SetPlaceRecognition(options_.vocabulary, &database_);
+  }
+  if (options_.loop && !options_.tracking.localize_only) {
+    loop_ =
+        std::make_unique<loop::LoopCloser>(options_.vocabulary, *options_.loop, &map_, &database_);
     if (options_.mode == RunMode::kSync) {
       // Inline, right after the mapper's keyframe: deterministic, nothing else is running.
       mapper_.SetKeyframeDone([this](map::KeyframeId kf) {

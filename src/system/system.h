@@ -39,7 +39,8 @@ struct SystemOptions {
   /// Objects (paper Alg. 1/2): set to map objects (needs LiDAR for the 3D detector).
   std::optional<objects::ObjectsOptions> objects;
   objects::FrontEndOptions front_end;  ///< detector, reconstruction workers (0: SR)
-  /// Loop closing (issue 16): set to run the LoopCloser; needs `vocabulary`.
+  /// Loop closing (issue 16): set to run the LoopCloser; needs `vocabulary`. With a vocabulary
+  /// the tracker also relocalises in the map after a loss.
   std::optional<loop::LoopOptions> loop;
   std::shared_ptr<const features::Vocabulary> vocabulary;  ///< place recognition's words
 
@@ -69,9 +70,12 @@ struct SystemStats {
 
 class System {
  public:
-  /// `lidar`: calibration when the sequence has a LiDAR (metric scale needs it).
+  /// `lidar`: calibration when the sequence has a LiDAR (metric scale needs it). `initial_map`:
+  /// a saved map to start from (io::ReadMapFile); with tracking.localize_only the system tracks
+  /// against it without changing it.
   System(std::shared_ptr<const camera::CameraModel> camera,
-         std::optional<lidar::LidarOptions> lidar, const SystemOptions& options);
+         std::optional<lidar::LidarOptions> lidar, const SystemOptions& options,
+         std::optional<map::MapContents> initial_map = std::nullopt);
   ~System();
   System(const System&) = delete;
   System& operator=(const System&) = delete;
@@ -126,6 +130,7 @@ class System {
   tracking::Tracker tracker_;
   std::unique_ptr<objects::ObjectFrontEnd> objects_;
   mapping::LocalMapper mapper_;
+  map::KeyframeDatabase database_;  // keyframes' words: loop closing and relocalisation
   std::unique_ptr<loop::LoopCloser> loop_;
   mutable std::mutex loop_mutex_;
   std::optional<loop::LoopCorrection> pending_loop_;  ///< guarded by loop_mutex_

@@ -6,6 +6,8 @@
 #include <set>
 
 #include "core/timing.h"
+#include "features/bow_matching.h"
+#include "geometry/pnp.h"
 #include "optim/pose_only.h"
 
 namespace dspslam::tracking {
@@ -75,6 +77,7 @@ Tracker::Tracker(std::shared_ptr<const camera::CameraModel> camera,
       virtual_(MakeVirtual(camera_, options.virtual_fov_deg)),
       depth_(virtual_, options.depth) {
   options_.Check();
+  next_segment_ = map_->max_segment() + 1;  // a loaded map keeps its segments
   if (lidar_) {
     lidar_->Check();
     scans_.emplace(options_.scans, lidar_->time_offset_s);
@@ -161,37 +164,15 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   const double dt = has_pose ? (input.t_ns - last_.t_ns) * 1e-9 : 0.0;
   const SE3 predicted = has_pose ? last_.T_world_cam * motion_.Relative(dt) : SE3();
 
-  if (segment_ < 0 || !last_.valid) {
-    // First map, or still lost: start a segment where the motion model puts the camera.
-    const bool was_lost = segment_ >= 0;
-    if (StartSegment(input, &f, predicted, &r)) {
-      r.state = was_lost ? TrackingState::kNewSegment : TrackingState::kOk;
-    } else {
-      r.state = was_lost ? TrackingState::kLost : TrackingState::kNotInitialised;
-      r.T_world_cam = predicted;
-      last_.T_world_cam = predicted;
-      last_.t_ns = input.t_ns;
-    }
-    r.times.total_ms = total.ElapsedMs();
-    return r;
-  }
-
-  core::Timer stage;
-  int inliers = TrackLastFrame(&f, predicted);
-  r.times.motion_ms = stage.ElapsedMs();
-  stage.Restart();
-  if (inliers < options_.min_inliers) f.T_world_cam = predicted;  // try the local map anyway
-  inliers = TrackLocalMap(&f);
-  r.times.local_map_ms = stage.ElapsedMs();
-  r.num_inliers = inliers;
-
-  if (inliers < options_.min_inliers) {
-    // Lost: report it and start a new map segment at the predicted pose instead of failing.
+  // Lost (or nothing to track against yet): relocalise in the map when there is a database,
+  // else start a segment where the motion model puts the camera (never in localize-only mode).
+  const bool had_segment = segment_ >= 0;
+  const auto lost = [&](bool was_tracked) {
     last_.valid = false;
-    if (StartSegment(input, &f, predicted, &r)) {
-      r.state = TrackingState::kNewSegment;
+    if (!options_.localize_only && StartSegment(input, &f, predicted, &r)) {
+      r.state = was_tracked ? TrackingState::kNewSegment : TrackingState::kOk;
     } else {
-      r.state = TrackingState::kLost;
+      r.state = was_tracked ? TrackingState::kLost : TrackingState::kNotInitialised;
       r.T_world_cam = predicted;
       // Keep predicting from the motion model so the next segment starts near the truth.
       last_.T_world_cam = predicted;
@@ -199,13 +180,32 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
     }
     r.times.total_ms = total.ElapsedMs();
     return r;
+  };
+  core::Timer stage;
+  bool relocalised = false;
+  if (segment_ < 0 || !last_.valid) {
+    if (!(relocalised = Relocalise(&f, &r))) return lost(had_segment);
+  } else {
+    int inliers = TrackLastFrame(&f, predicted);
+    r.times.motion_ms = stage.ElapsedMs();
+    stage.Restart();
+    if (inliers < options_.min_inliers) f.T_world_cam = predicted;  // try the local map anyway
+    inliers = TrackLocalMap(&f);
+    r.times.local_map_ms = stage.ElapsedMs();
+    r.num_inliers = inliers;
+    if (inliers < options_.min_inliers && !(relocalised = Relocalise(&f, &r))) return lost(true);
   }
 
   r.state = TrackingState::kOk;
   r.segment = segment_;
   r.T_world_cam = f.T_world_cam;
-  motion_ = lidar::CameraMotion::FromPoses(last_.T_world_cam, last_.t_ns, f.T_world_cam, f.t_ns);
-  motion_known_ = true;
+  if (relocalised) {
+    motion_ = lidar::CameraMotion{};  // the motion since the loss is unknown
+    motion_known_ = false;
+  } else {
+    motion_ = lidar::CameraMotion::FromPoses(last_.T_world_cam, last_.t_ns, f.T_world_cam, f.t_ns);
+    motion_known_ = true;
+  }
 
   if (provisional_ && f.deskewed) {
     // The segment's map was built before the motion was known, from LiDAR points up to half a
@@ -221,7 +221,7 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
 
   stage.Restart();
   ++frames_since_keyframe_;
-  if (NeedKeyframe(f, mapper_idle)) {
+  if (!options_.localize_only && NeedKeyframe(f, mapper_idle)) {
     r.new_keyframe = InsertKeyframe(input, f);
     reference_ = r.new_keyframe;
     frames_since_keyframe_ = 0;
@@ -244,6 +244,64 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   r.motion = motion_;
   r.times.total_ms = total.ElapsedMs();
   return r;
+}
+
+bool Tracker::Relocalise(FrameData* f, TrackResult* r) {
+  if (!vocabulary_ || database_ == nullptr || f->size() == 0) return false;
+  features::FeatureVector fv;
+  const features::BowVector bow = vocabulary_->Transform(f->features.descriptors, &fv);
+  map::KeyframeQueryOptions q;
+  q.max_results = 5;
+  for (const map::KeyframeCandidate& c : database_->Query(bow, q)) {
+    const std::optional<map::Keyframe> kf = map_->GetKeyframe(c.id);
+    if (!kf) continue;
+    features::FeatureVector fk;
+    vocabulary_->Transform(kf->features.descriptors, &fk);
+    std::vector<bool> has_point(kf->points.size());
+    for (std::size_t j = 0; j < has_point.size(); ++j) has_point[j] = kf->points[j] != kNoId;
+    std::vector<int> keypoints;
+    std::vector<PointId> ids;
+    for (const auto& [i, j] : features::MatchByWords(f->features, fv, kf->features, fk, has_point,
+                                                     options_.matcher.tight_distance, 0.75)) {
+      if (f->movable[i] || f->bearing[i].squaredNorm() == 0) continue;
+      keypoints.push_back(i);
+      ids.push_back(kf->points[j]);
+    }
+    const std::vector<std::optional<map::PointView>> views = map_->GetPointViews(ids);
+    std::vector<int> used;
+    std::vector<Vec3> bearings, points;
+    for (std::size_t k = 0; k < ids.size(); ++k) {
+      if (!views[k]) continue;
+      used.push_back(static_cast<int>(k));
+      bearings.push_back(f->bearing[keypoints[k]]);
+      points.push_back(views[k]->p_world);
+    }
+    if (points.size() < 15) continue;
+    geometry::PnpOptions pnp;
+    pnp.max_angle_rad = 0.004;  // ≈ 2.8 px at f = 700
+    pnp.min_inliers = 15;
+    pnp.seed = static_cast<uint64_t>(f->index) + 1;
+    const std::optional<geometry::PnpResult> res = geometry::SolvePnpRansac(bearings, points, pnp);
+    if (!res) continue;
+    for (int i = 0; i < f->size(); ++i) f->ClearMatch(i);
+    for (int n : res->inliers) {
+      const int k = used[n];
+      f->matched[keypoints[k]] = true;
+      f->points[keypoints[k]] = ids[k];
+      f->p_world[keypoints[k]] = points[n];
+    }
+    f->T_world_cam = res->T_cam_world.Inverse();
+    const map::KeyframeId previous = reference_;
+    reference_ = c.id;
+    const int inliers = TrackLocalMap(f);
+    if (inliers >= options_.relocalise_min_inliers) {
+      segment_ = kf->segment;
+      r->num_inliers = inliers;
+      return true;
+    }
+    reference_ = previous;
+  }
+  return false;
 }
 
 void Tracker::ApplyMapCorrection(const std::map<map::KeyframeId, SE3>& T_new_old,
@@ -404,14 +462,15 @@ int Tracker::TrackLocalMap(FrameData* f) {
     f->p_world[m[k]] = candidates[k]->p_world;
   }
   for (PointId id : tracked) visible.push_back(id);
-  map_->IncreaseVisible(visible);
+  // Culling statistics; a map we only localise in stays exactly as loaded.
+  if (!options_.localize_only) map_->IncreaseVisible(visible);
 
   const int inliers = Optimise(f);
   std::vector<PointId> found;
   for (int i = 0; i < f->size(); ++i) {
     if (f->matched[i] && f->points[i] != kNoId) found.push_back(f->points[i]);
   }
-  map_->IncreaseFound(found);
+  if (!options_.localize_only) map_->IncreaseFound(found);
   return inliers;
 }
 

@@ -15,9 +15,11 @@
 #include "camera/virtual_pinhole.h"
 #include "features/matcher.h"
 #include "features/orb_extractor.h"
+#include "features/vocabulary.h"
 #include "lidar/deskew.h"
 #include "lidar/lidar_options.h"
 #include "lidar/scan_buffer.h"
+#include "map/keyframe_database.h"
 #include "map/map.h"
 #include "tracking/tracking_options.h"
 
@@ -75,6 +77,16 @@ class Tracker {
   /// keyframe decision inserts more eagerly when it is).
   TrackResult Track(const FrameInput& frame, bool mapper_idle);
 
+  /// Relocalisation: a lost frame is looked up in `database` (keyframes' words) and, when a
+  /// candidate's points give a PnP pose that the local map confirms, tracking goes on in that
+  /// candidate's segment instead of starting a new one. Both must outlive the tracker; the
+  /// database may be filled by another thread (it locks itself).
+  void SetPlaceRecognition(std::shared_ptr<const features::Vocabulary> vocabulary,
+                           const map::KeyframeDatabase* database) {
+    vocabulary_ = std::move(vocabulary);
+    database_ = database;
+  }
+
   /// A loop correction moved the map (T_new_old per keyframe, Map::ApplyCorrection): the last
   /// frame moves with the reference keyframe, so the motion model keeps predicting into the
   /// corrected map. `merged` (from, into): segment `from` became part of `into` (map merge), and
@@ -98,6 +110,9 @@ class Tracker {
   };
 
   void ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackResult* r);
+  /// PnP against the best database candidates, confirmed by the local map; true when the frame
+  /// is tracked again (f->T_world_cam, reference_ and segment_ set).
+  bool Relocalise(FrameData* f, TrackResult* r);
   bool StartSegment(const FrameInput& input, FrameData* f, const geometry::SE3& T_world_cam,
                     TrackResult* r);
   int TrackLastFrame(FrameData* f, const geometry::SE3& predicted);
@@ -120,6 +135,8 @@ class Tracker {
   std::shared_ptr<const camera::VirtualPinhole> virtual_;
   lidar::DepthAssociator depth_;
   std::optional<lidar::ScanBuffer> scans_;
+  std::shared_ptr<const features::Vocabulary> vocabulary_;  // relocalisation (may be null)
+  const map::KeyframeDatabase* database_ = nullptr;
 
   int segment_ = -1;      // the segment being tracked (-1: none yet)
   int next_segment_ = 0;  // id of the next new segment (merged ones are never reused)

@@ -109,7 +109,9 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   so.tracking.orb = settings.orb;
   so.mapping.scale_factor = settings.orb.scale_factor;
   std::shared_ptr<const camera::CameraModel> camera = camera::MakeCamera(settings.camera);
-  system::System sys(camera, settings.lidar, so);
+  std::optional<map::MapContents> initial;
+  if (!options.load_map.empty()) initial = io::ReadMapFile(options.load_map);
+  system::System sys(camera, settings.lidar, so, std::move(initial));
 
   const int total = options.max_frames >= 0
                         ? std::min(options.max_frames, sequence.info().num_frames())

@@ -47,6 +47,8 @@ struct RunOptions {
   /// merging. blank_count 0: none.
   int blank_first = 0;
   int blank_count = 0;
+  /// A saved map to start from (`.dspmap`); empty: an empty map.
+  std::filesystem::path load_map;
   /// Where to save the map at the end (io/map_file, `.dspmap`); empty: not saved.
   std::filesystem::path save_map;
   /// Called about every 10 frames and at the end with (frames done, frames total).
