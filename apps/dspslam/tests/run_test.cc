@@ -13,6 +13,7 @@
 
 #include "camera/camera_model.h"
 #include "core/error.h"
+#include "core/files.h"
 #include "eval/lidar_odometry.h"
 #include "eval/loop_metrics.h"
 #include "eval/object_metrics.h"
@@ -203,14 +204,16 @@ TEST(RunSequence, QueueComesOutShortWithoutMovableMasksOnly) {
 // Loop closing on the loop preset (420 m, ends where it started) at realism 1, seed 1 (the seed
 // the loop closer's thresholds were set on), sync mode: the revisit is recognised, the loop is
 // true, and the correction takes the drift out; then the same drive with 3 s of black frames in
-// the middle: the segment started after the gap is merged into the first at the revisit.
-TEST(RunSequence, LoopClosingRemovesTheDriftAndMergesASegmentAfterAGap) {
+// the middle: the segment started after the gap is merged into the first at the revisit; then the
+// saved map of the first run is loaded and the drive localised in it.
+TEST(RunSequence, LoopClosingMapMergeAndLocalisationInASavedMap) {
   const std::filesystem::path root = SimSequence("loop", -1, 1, 1);
   std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
   const io::Trajectory& gt = *seq->info().groundtruth;
   const auto vocabulary = std::make_shared<const features::Vocabulary>(
       features::Vocabulary::Load(testing::SourceDir() / "models" / "orb_vocabulary.dbow"));
-  const auto run = [&](bool loops, int blank_count) {
+  testing::TempDir dir;
+  const auto run = [&](bool loops, int blank_count, bool save = false) {
     runner::RunOptions options;
     options.system.mode = system::RunMode::kSync;
     if (loops) {
@@ -219,12 +222,13 @@ TEST(RunSequence, LoopClosingRemovesTheDriftAndMergesASegmentAfterAGap) {
     }
     options.blank_first = 250;
     options.blank_count = blank_count;
+    if (save) options.save_map = dir / "loop.dspmap";
     return runner::RunSequence(*seq, seq->info().settings, options);
   };
   const auto report = [&](const runner::RunOutput& out) {
     return eval::EvaluateTrajectory(gt, runner::TrackedTrajectory(out));
   };
-  const runner::RunOutput plain = run(false, 0), closed = run(true, 0), gap = run(true, 30);
+  const runner::RunOutput plain = run(false, 0), closed = run(true, 0, true), gap = run(true, 30);
   const eval::TrajectoryReport a = report(plain), b = report(closed), c = report(gap);
   std::printf(
       "loop r1: ATE %.3f -> %.3f m, end %.3f -> %.3f m, %zu loop(s); with a 3 s gap: "
@@ -247,6 +251,25 @@ TEST(RunSequence, LoopClosingRemovesTheDriftAndMergesASegmentAfterAGap) {
   ASSERT_FALSE(gap.loops.empty());
   EXPECT_TRUE(gap.loops.front().merge);
   EXPECT_LT(c.ate.translation_m.rmse, 2.0 * b.ate.translation_m.rmse);
+
+  // Save → load → localise the same drive: every frame localised, as accurate as the run that
+  // made the map, and the map byte for byte unchanged.
+  runner::RunOptions localise;
+  localise.system.mode = system::RunMode::kSync;
+  localise.system.vocabulary = vocabulary;
+  localise.system.tracking.localize_only = true;
+  localise.load_map = dir / "loop.dspmap";
+  localise.save_map = dir / "after.dspmap";
+  const runner::RunOutput again = runner::RunSequence(*seq, seq->info().settings, localise);
+  const eval::TrajectoryReport d = report(again);
+  std::printf("localised %d of %d frames, ATE %.3f m (the mapping run %.3f m)\n",
+              again.stats.frames_tracked, again.frames_total, d.ate.translation_m.rmse,
+              b.ate.translation_m.rmse);
+  EXPECT_GE(again.stats.frames_tracked, again.frames_total - 2);
+  EXPECT_EQ(again.stats.keyframes_inserted, closed.stats.keyframes_inserted);
+  EXPECT_LT(d.ate.translation_m.rmse, 1.5 * b.ate.translation_m.rmse);
+  EXPECT_EQ(core::ReadFileToString(dir / "loop.dspmap"),
+            core::ReadFileToString(dir / "after.dspmap"));
 }
 
 TEST(RunSequence, WritesOutputs) {
