@@ -1,4 +1,4 @@
-# Loop closing (issue 16): SLAM without and with --loop-closing, seeds 101-105 (no threshold was
+# Loop closing (issue 16): SLAM and SLAM with objects, each without and with --loop-closing, seeds 101-105 (no threshold was
 # tuned on them; the loop closer's were set on loop seed 1), offline mode, at realism 1 (the
 # honest world's typical rig) on
 #   - loop: the 420 m loop preset, which ends where it started (one revisit);
@@ -19,6 +19,17 @@ variants:
   - name: slam
   - name: loops
     run: [--loop-closing]
+  - name: objects
+    run: [--objects, --detections, "{sequence}/detections/2d",
+          --detections-3d, "{sequence}/detections/3d"]
+    evaluations: [traj, objects]
+  - name: loops-objects
+    run: [--loop-closing, --objects, --detections, "{sequence}/detections/2d",
+          --detections-3d, "{sequence}/detections/3d"]
+    evaluations:
+      - traj
+      - objects
+      - {name: loops, args: [--gt, "{sequence}/groundtruth/poses_tum.txt", --stats, "{run}/stats.json"]}
 evaluations:
   - traj
   - {name: loops, args: [--gt, "{sequence}/groundtruth/poses_tum.txt", --stats, "{run}/stats.json"]}
@@ -31,4 +42,7 @@ metrics:
   - {key: loops.revisits.same_direction_detected, label: revisits found, better: higher}
   - run.tracked_fraction
   - {key: run.segments, label: segments}
+  - objects.overall.recall
+  - {key: objects.overall.duplicates, label: duplicates}
+  - objects.overall.position_error_m.median
 timeout: 3600
