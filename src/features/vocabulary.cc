@@ -12,6 +12,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/checksum.h"
 #include "core/error.h"
 #include "core/files.h"
 #include "core/timing.h"
@@ -34,22 +35,7 @@ constexpr uint64_t kMaxNodes = uint64_t{1} << 24;
 
 // ---- checksum and byte I/O ------------------------------------------------------------------
 
-// CRC-32 (IEEE 802.3 / zlib), so `zlib.crc32` checks a file. features may not use shape, which
-// has the same function for decoder files.
-uint32_t Crc32(std::string_view bytes) {
-  static const std::array<uint32_t, 256> table = [] {
-    std::array<uint32_t, 256> t{};
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xedb88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  uint32_t crc = 0xffffffffu;
-  for (char ch : bytes) crc = table[(crc ^ static_cast<unsigned char>(ch)) & 0xffu] ^ (crc >> 8);
-  return crc ^ 0xffffffffu;
-}
+using core::Crc32;  // zlib.crc32 checks a file
 
 // Little-endian, unpadded.
 class ByteWriter {

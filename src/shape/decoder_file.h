@@ -6,6 +6,8 @@
 #include <string>
 #include <string_view>
 
+#include "core/checksum.h"
+
 #include "shape/sdf_decoder.h"
 
 namespace dspslam::shape {
@@ -21,9 +23,9 @@ inline constexpr std::uint32_t kDecoderFormatVersion = 1;
 /// Bytes of the trailing checksum.
 inline constexpr std::size_t kDecoderChecksumBytes = 4;
 
-/// CRC-32 of the bytes (IEEE 802.3 / zlib / PNG: reflected polynomial 0xedb88320, initial
-/// value and final xor 0xffffffff), so Python writers can use zlib.crc32.
-std::uint32_t Crc32(std::string_view bytes);
+/// The file's checksum: CRC-32 (IEEE 802.3 / zlib / PNG: reflected polynomial 0xedb88320,
+/// initial value and final xor 0xffffffff), so Python writers can use zlib.crc32.
+using core::Crc32;
 
 /// The bytes of a decoder file.
 std::string SerializeDecoder(const SdfDecoder& decoder);
