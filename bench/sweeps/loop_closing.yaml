@@ -13,8 +13,8 @@ inputs:
   - name: city-loops-r1
     sim: city
     seeds: {first: 101, count: 5}
-    sim_set: {route.nodes: "0,1;2,1;2,3;0,3;0,1;2,1;4,1;4,3;2,3;0,3;0,1;2,1"}
-    sim_args: [--realism, "1"]
+    sim_args: [--set, "route.nodes=0,1;2,1;2,3;0,3;0,1;2,1;4,1;4,3;2,3;0,3;0,1;2,1",
+               --realism, "1"]
 variants:
   - name: slam
   - name: loops
