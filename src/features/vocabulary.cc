@@ -12,6 +12,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/byte_io.h"
 #include "core/checksum.h"
 #include "core/error.h"
 #include "core/files.h"
@@ -37,66 +38,8 @@ constexpr uint64_t kMaxNodes = uint64_t{1} << 24;
 
 using core::Crc32;  // zlib.crc32 checks a file
 
-// Little-endian, unpadded.
-class ByteWriter {
- public:
-  void U8(uint8_t v) { out_.push_back(static_cast<char>(v)); }
-  void U32(uint32_t v) { Unsigned(v, 4); }
-  void U64(uint64_t v) { Unsigned(v, 8); }
-  void F64(double v) { U64(std::bit_cast<uint64_t>(v)); }
-  void Raw(const void* data, size_t size) { out_.append(static_cast<const char*>(data), size); }
-  // Overwrites 8 bytes at `pos` (the file size, known only at the end).
-  void PatchU64(size_t pos, uint64_t v) {
-    for (int i = 0; i < 8; ++i) out_[pos + i] = static_cast<char>((v >> (8 * i)) & 0xffu);
-  }
-  std::string& bytes() { return out_; }
-
- private:
-  void Unsigned(uint64_t v, int bytes) {
-    for (int i = 0; i < bytes; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
-  }
-  std::string out_;
-};
-
-class ByteReader {
- public:
-  ByteReader(std::string_view data, std::string where) : data_(data), where_(std::move(where)) {}
-
-  [[noreturn]] void Fail(const std::string& field, const std::string& what) const {
-    core::ThrowInputError(where_, field + ": " + what);
-  }
-  void Need(size_t bytes, const std::string& field) const {
-    if (data_.size() - pos_ < bytes) {
-      Fail(field, "truncated file: needs " + std::to_string(bytes) + " bytes at offset " +
-                      std::to_string(pos_) + ", the file has " + std::to_string(data_.size()) +
-                      " bytes");
-    }
-  }
-  uint8_t U8(const std::string& field) { return static_cast<uint8_t>(Unsigned(1, field)); }
-  uint32_t U32(const std::string& field) { return static_cast<uint32_t>(Unsigned(4, field)); }
-  uint64_t U64(const std::string& field) { return Unsigned(8, field); }
-  double F64(const std::string& field) { return std::bit_cast<double>(U64(field)); }
-  void Raw(void* out, size_t size, const std::string& field) {
-    Need(size, field);
-    std::memcpy(out, data_.data() + pos_, size);
-    pos_ += size;
-  }
-  size_t pos() const { return pos_; }
-
- private:
-  uint64_t Unsigned(int bytes, const std::string& field) {
-    Need(bytes, field);
-    uint64_t v = 0;
-    for (int i = 0; i < bytes; ++i) {
-      v |= static_cast<uint64_t>(static_cast<unsigned char>(data_[pos_ + i])) << (8 * i);
-    }
-    pos_ += bytes;
-    return v;
-  }
-  std::string_view data_;
-  std::string where_;
-  size_t pos_ = 0;
-};
+using core::ByteReader;  // little-endian, unpadded
+using core::ByteWriter;
 
 // ---- deterministic randomness ---------------------------------------------------------------
 

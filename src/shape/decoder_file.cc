@@ -8,6 +8,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/byte_io.h"
 #include "core/error.h"
 #include "core/files.h"
 
@@ -18,96 +19,8 @@ constexpr std::uint32_t kMaxClassName = 256;
 constexpr std::uint32_t kMaxProvenance = 1 << 20;
 constexpr std::uint32_t kMaxTrainingCodes = 1 << 20;
 
-class ByteWriter {
- public:
-  void U32(std::uint32_t v) {
-    for (int i = 0; i < 4; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
-  }
-  void I32(std::int32_t v) { U32(static_cast<std::uint32_t>(v)); }
-  void U64(std::uint64_t v) {
-    for (int i = 0; i < 8; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xffu));
-  }
-  void F32(float v) { U32(std::bit_cast<std::uint32_t>(v)); }
-  void String(const std::string& s) {
-    U32(static_cast<std::uint32_t>(s.size()));
-    out_ += s;
-  }
-  void Raw(std::string_view s) { out_ += s; }
-  std::string& bytes() { return out_; }
-
- private:
-  std::string out_;
-};
-
-class ByteReader {
- public:
-  ByteReader(std::string_view data, std::string where) : data_(data), where_(std::move(where)) {}
-
-  [[noreturn]] void Fail(const std::string& field, const std::string& what) const {
-    core::ThrowInputError(where_, field + ": " + what);
-  }
-  void Need(std::size_t bytes, const std::string& field) const {
-    if (data_.size() - pos_ < bytes) {
-      Fail(field, "truncated file: needs " + std::to_string(bytes) + " bytes at offset " +
-                      std::to_string(pos_) + ", the file has " + std::to_string(data_.size()) +
-                      " bytes");
-    }
-  }
-  std::uint32_t U32(const std::string& field) {
-    Need(4, field);
-    std::uint32_t v = 0;
-    for (int i = 0; i < 4; ++i) {
-      v |= static_cast<std::uint32_t>(static_cast<unsigned char>(data_[pos_ + i])) << (8 * i);
-    }
-    pos_ += 4;
-    return v;
-  }
-  std::int32_t I32(const std::string& field) { return static_cast<std::int32_t>(U32(field)); }
-  std::uint64_t U64(const std::string& field) {
-    Need(8, field);
-    std::uint64_t v = 0;
-    for (int i = 0; i < 8; ++i) {
-      v |= static_cast<std::uint64_t>(static_cast<unsigned char>(data_[pos_ + i])) << (8 * i);
-    }
-    pos_ += 8;
-    return v;
-  }
-  float F32(const std::string& field) { return std::bit_cast<float>(U32(field)); }
-  /// A float that must be finite.
-  float Finite(const std::string& field) {
-    const float v = F32(field);
-    if (!std::isfinite(v)) Fail(field, "value is not finite");
-    return v;
-  }
-  std::string String(const std::string& field, std::uint32_t max_size) {
-    const std::uint32_t size = U32(field + " length");
-    if (size > max_size) {
-      Fail(field,
-           "length " + std::to_string(size) + " exceeds the limit " + std::to_string(max_size));
-    }
-    Need(size, field);
-    std::string s(data_.substr(pos_, size));
-    pos_ += size;
-    return s;
-  }
-  // `count` finite floats into `out` (in file order).
-  void Floats(float* out, std::size_t count, const std::string& field) {
-    if (count > (data_.size() - pos_) / 4) Need(count * 4, field);
-    for (std::size_t i = 0; i < count; ++i) {
-      out[i] = F32(field);
-      if (!std::isfinite(out[i])) {
-        Fail(field, "value " + std::to_string(i) + " is not finite");
-      }
-    }
-  }
-  std::size_t pos() const { return pos_; }
-  std::size_t remaining() const { return data_.size() - pos_; }
-
- private:
-  std::string_view data_;
-  std::string where_;
-  std::size_t pos_ = 0;
-};
+using core::ByteReader;
+using core::ByteWriter;
 
 }  // namespace
 
