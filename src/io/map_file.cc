@@ -7,6 +7,7 @@
 #include <string_view>
 #include <type_traits>
 
+#include "core/byte_io.h"
 #include "core/error.h"
 #include "core/files.h"
 #include "io/zstd_frame.h"
@@ -33,23 +34,24 @@ struct Header {
 #pragma pack(pop)
 static_assert(sizeof(Header) == 28);
 
+// The map's own field types on top of core's little-endian bytes: trivially copyable values as
+// they lie in memory (the file is little-endian, asserted above), Eigen matrices column-major,
+// u64 counts.
 class Writer {
  public:
   template <typename T>
   void Put(const T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
-    bytes_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+    out_.Raw(&v, sizeof(T));
   }
-  void PutBytes(const void* data, std::size_t n) {
-    bytes_.append(static_cast<const char*>(data), n);
-  }
-  void PutSize(std::size_t n) { Put(static_cast<uint64_t>(n)); }
+  void PutBytes(const void* data, std::size_t n) { out_.Raw(data, n); }
+  void PutSize(std::size_t n) { out_.U64(n); }
   void PutString(const std::string& s) {
     PutSize(s.size());
-    PutBytes(s.data(), s.size());
+    out_.Raw(s);
   }
   template <typename M>
-  void PutMatrix(const M& m) {  // fixed-size Eigen, column-major
+  void PutMatrix(const M& m) {  // fixed-size Eigen
     PutBytes(m.data(), sizeof(typename M::Scalar) * m.size());
   }
   void PutPose(const geometry::SE3& T) {
@@ -58,40 +60,33 @@ class Writer {
   }
   void PutMat(const cv::Mat& m) {  // CV_8U rows × cols (descriptors)
     if (!m.empty() && m.type() != CV_8U) throw std::invalid_argument("map file: descriptor type");
-    Put(static_cast<int32_t>(m.rows));
-    Put(static_cast<int32_t>(m.cols));
+    out_.I32(m.rows);
+    out_.I32(m.cols);
     for (int r = 0; r < m.rows; ++r) PutBytes(m.ptr(r), m.cols);
   }
-  const std::string& bytes() const { return bytes_; }
+  const std::string& bytes() { return out_.bytes(); }
 
  private:
-  std::string bytes_;
+  core::ByteWriter out_;
 };
 
 class Reader {
  public:
-  Reader(std::string_view bytes, const fs::path& path) : bytes_(bytes), path_(path) {}
+  Reader(std::string_view bytes, const fs::path& path) : in_(bytes, path.string()) {}
 
   template <typename T>
   T Get() {
     static_assert(std::is_trivially_copyable_v<T>);
     T v;
-    GetBytes(&v, sizeof(T));
+    in_.Raw(&v, sizeof(T), section_);
     return v;
   }
-  void GetBytes(void* out, std::size_t n) {
-    if (n > bytes_.size() - pos_) {
-      core::ThrowInputError(path_.string(), "ends inside the " + section_ + "; truncated map?");
-    }
-    std::memcpy(out, bytes_.data() + pos_, n);
-    pos_ += n;
-  }
+  void GetBytes(void* out, std::size_t n) { in_.Raw(out, n, section_); }
   /// A count of items of at least `item_bytes` each; refused when the rest could not hold them.
   std::size_t GetCount(std::size_t item_bytes) {
-    const auto n = Get<uint64_t>();
-    if (item_bytes > 0 && n > (bytes_.size() - pos_) / item_bytes) {
-      core::ThrowInputError(path_.string(), "the " + section_ + " announces " + std::to_string(n) +
-                                                " items, more than the file holds");
+    const uint64_t n = in_.U64(section_);
+    if (item_bytes > 0 && n > in_.remaining() / item_bytes) {
+      in_.Fail(section_, "announces " + std::to_string(n) + " items, more than the file holds");
     }
     return static_cast<std::size_t>(n);
   }
@@ -110,27 +105,25 @@ class Reader {
     GetMatrix(R);
     GetMatrix(t);
     if (!((R.transpose() * R - geometry::Mat3::Identity()).norm() < 1e-6)) {
-      core::ThrowInputError(path_.string(), "a pose in the " + section_ + " is not a rotation");
+      in_.Fail(section_, "a pose is not a rotation");
     }
     return geometry::SE3(R, t);
   }
   cv::Mat GetMat() {
-    const auto rows = Get<int32_t>(), cols = Get<int32_t>();
+    const int32_t rows = in_.I32(section_), cols = in_.I32(section_);
     if (rows < 0 || cols < 0 ||
-        static_cast<uint64_t>(rows) * static_cast<uint64_t>(cols) > bytes_.size() - pos_) {
-      core::ThrowInputError(path_.string(), "bad descriptor size in the " + section_);
+        static_cast<uint64_t>(rows) * static_cast<uint64_t>(cols) > in_.remaining()) {
+      in_.Fail(section_, "bad descriptor size");
     }
     cv::Mat m(rows, cols, CV_8U);
     for (int r = 0; r < rows; ++r) GetBytes(m.ptr(r), cols);
     return m;
   }
   void Section(std::string name) { section_ = std::move(name); }
-  bool done() const { return pos_ == bytes_.size(); }
+  bool done() const { return in_.remaining() == 0; }
 
  private:
-  std::string_view bytes_;
-  std::size_t pos_ = 0;
-  fs::path path_;
+  core::ByteReader in_;
   std::string section_ = "header";
 };
 
