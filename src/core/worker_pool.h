@@ -28,6 +28,13 @@ struct WorkerPoolOptions {
   std::string name = "worker";  ///< for log lines
 
   void Check() const;
+  /// One thread with a queue of `capacity`: what the tracker, mapper and loop closer use.
+  static WorkerPoolOptions OneThread(std::size_t capacity, std::string name) {
+    WorkerPoolOptions o;
+    o.capacity = capacity;
+    o.name = std::move(name);
+    return o;
+  }
 };
 
 /// Lowers the calling thread's priority by `nice` (no privilege needed); logs a warning and

@@ -4,8 +4,9 @@
 // pose accuracy that bearing noise allows (the Cramér-Rao bound), so tolerances follow from the
 // injected noise rather than being picked by hand.
 #include <cmath>
-#include <cstdio>
+#include <iomanip>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -17,9 +18,9 @@ namespace dspslam::geometry::test {
 
 /// A figure for RecordProperty, in scientific notation.
 inline std::string Sci(double x) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", x);
-  return buffer;
+  std::ostringstream out;
+  out << std::scientific << std::setprecision(3) << x;
+  return out.str();
 }
 
 class Rng {

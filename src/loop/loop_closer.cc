@@ -7,7 +7,7 @@
 #include <string>
 
 #include "core/timing.h"
-#include "features/bow_matching.h"
+#include "map/point_matching.h"
 
 namespace dspslam::loop {
 
@@ -39,10 +39,8 @@ namespace {
 
 core::WorkerPoolOptions WorkerOptions(const LoopOptions& options) {
   options.Check();
-  core::WorkerPoolOptions o;
-  o.capacity = static_cast<std::size_t>(options.queue_capacity);
-  o.name = "loop closer";
-  return o;
+  return core::WorkerPoolOptions::OneThread(static_cast<std::size_t>(options.queue_capacity),
+                                            "loop closer");
 }
 
 double Median(std::vector<double> v) {
@@ -103,14 +101,15 @@ std::optional<LoopCorrection> LoopCloser::ProcessKeyframe(KeyframeId id) {
   const core::Timer timer;
   const std::optional<map::Keyframe> kf = map_->GetKeyframe(id);
   if (!kf) return std::nullopt;  // culled meanwhile
-  const features::BowVector bow = vocabulary_->Transform(kf->features.descriptors);
+  features::FeatureVector fv;    // the loop check's matching uses it (computed once here)
+  const features::BowVector bow = vocabulary_->Transform(kf->features.descriptors, &fv);
   std::optional<LoopCorrection> loop;
   // While a correction waits to be applied, the map is about to move: detect nothing.
   if (cooldown_ > 0) {
     --cooldown_;
   } else if (!correction_pending_) {
     for (KeyframeId candidate : Candidates(*kf, bow)) {
-      if ((loop = Verify(*kf, candidate))) break;
+      if ((loop = Verify(*kf, fv, candidate))) break;
     }
   }
   database_->Add(id, bow);
@@ -182,48 +181,29 @@ std::vector<KeyframeId> LoopCloser::Candidates(const map::Keyframe& kf,
 
 // Step 3: matches to the candidate's points (and its best neighbours'), PnP RANSAC on the
 // bearings, metric check with the LiDAR depth.
-std::optional<LoopCorrection> LoopCloser::Verify(const map::Keyframe& kf, KeyframeId candidate) {
-  features::FeatureVector fk;
-  vocabulary_->Transform(kf.features.descriptors, &fk);
+std::optional<LoopCorrection> LoopCloser::Verify(const map::Keyframe& kf,
+                                                 const features::FeatureVector& fk,
+                                                 KeyframeId candidate) {
   std::vector<KeyframeId> sources = {candidate};
   for (const auto& [n, shared] : map_->Covisible(candidate, 2, 1)) sources.push_back(n);
-  std::map<int, PointId> matched;  // keypoint of kf → point (first source wins)
-  std::set<PointId> used;
+  map::PointMatchMap matched;
   for (KeyframeId s : sources) {
-    const std::optional<map::Keyframe> sk = map_->GetKeyframe(s);
-    if (!sk) continue;
-    features::FeatureVector fs;
-    vocabulary_->Transform(sk->features.descriptors, &fs);
-    std::vector<bool> has_point(sk->points.size());
-    for (std::size_t j = 0; j < has_point.size(); ++j) has_point[j] = sk->points[j] != kNoId;
-    for (const auto& [i, j] : features::MatchByWords(kf.features, fk, sk->features, fs, has_point,
-                                                     options_.max_hamming, options_.match_ratio)) {
-      const PointId p = sk->points[j];
-      if (!matched.count(i) && used.insert(p).second) matched.emplace(i, p);
+    if (const std::optional<map::Keyframe> sk = map_->GetKeyframe(s)) {
+      map::AddKeyframeMatches(kf.features, fk, *sk, *vocabulary_, options_.max_hamming,
+                              options_.match_ratio, &matched);
     }
   }
   if (static_cast<int>(matched.size()) < options_.min_matches) return std::nullopt;
-  std::vector<PointId> ids;
-  for (const auto& [i, p] : matched) ids.push_back(p);
-  const std::vector<std::optional<map::PointView>> views = map_->GetPointViews(ids);
-  std::vector<int> keypoints;
-  std::vector<Vec3> bearings, points;
-  std::vector<PointId> point_ids;
-  int k = 0;
-  for (const auto& [i, p] : matched) {
-    if (const std::optional<map::PointView>& v = views[k++]) {
-      keypoints.push_back(i);
-      bearings.push_back(kf.bearing[i]);
-      points.push_back(v->p_world);
-      point_ids.push_back(p);
-    }
-  }
-  if (static_cast<int>(points.size()) < options_.min_matches) return std::nullopt;
+  const map::PointMatches m = map::ResolveMatches(*map_, matched, kf.bearing);
+  if (m.size() < options_.min_matches) return std::nullopt;
+  const std::vector<int>& keypoints = m.keypoints;
+  const std::vector<Vec3>& points = m.p_world;
+  const std::vector<PointId>& point_ids = m.points;
   geometry::PnpOptions pnp;
   pnp.max_angle_rad = options_.max_angle_rad;
   pnp.min_inliers = options_.min_inliers;
   pnp.seed = kf.id;  // deterministic per keyframe
-  const std::optional<geometry::PnpResult> r = geometry::SolvePnpRansac(bearings, points, pnp);
+  const std::optional<geometry::PnpResult> r = geometry::SolvePnpRansac(m.bearings, points, pnp);
   if (!r) return std::nullopt;
   // The map is metric: the loop pose must also put the inliers at their measured LiDAR depth.
   std::vector<double> depth_errors;
@@ -243,7 +223,7 @@ std::optional<LoopCorrection> LoopCloser::Verify(const map::Keyframe& kf, Keyfra
     c.match_frame = ck->frame_index;
     c.match_t_ns = ck->t_ns;
   }
-  c.matches = static_cast<int>(points.size());
+  c.matches = m.size();
   c.inliers = static_cast<int>(r->inliers.size());
   c.depth_error_m = depth_error;
   const SE3 T_world_cam = r->T_cam_world.Inverse();

@@ -24,7 +24,6 @@
 #include <set>
 #include <vector>
 
-#include "camera/camera_model.h"
 #include "core/worker_pool.h"
 #include "features/vocabulary.h"
 #include "geometry/pnp.h"
@@ -122,7 +121,8 @@ class LoopCloser {
     int consistency = 0;
   };
   std::vector<map::KeyframeId> Candidates(const map::Keyframe& kf, const features::BowVector& bow);
-  std::optional<LoopCorrection> Verify(const map::Keyframe& kf, map::KeyframeId candidate);
+  std::optional<LoopCorrection> Verify(const map::Keyframe& kf, const features::FeatureVector& fk,
+                                       map::KeyframeId candidate);
   void SolvePoseGraph(const map::Keyframe& kf, LoopCorrection* c) const;
 
   std::shared_ptr<const features::Vocabulary> vocabulary_;

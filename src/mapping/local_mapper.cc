@@ -40,10 +40,8 @@ namespace {
 
 core::WorkerPoolOptions InboxOptions(const MappingOptions& options) {
   options.Check();  // before the inbox is built from it
-  core::WorkerPoolOptions o;
-  o.capacity = static_cast<std::size_t>(options.queue_capacity);
-  o.name = "local mapper";
-  return o;
+  return core::WorkerPoolOptions::OneThread(static_cast<std::size_t>(options.queue_capacity),
+                                            "local mapper");
 }
 
 }  // namespace

@@ -64,10 +64,8 @@ namespace {
 
 core::WorkerPoolOptions TrackingLoopOptions(const SystemOptions& options) {
   options.Check();  // before the queue is built from it
-  core::WorkerPoolOptions o;
-  o.capacity = static_cast<std::size_t>(options.input_queue_capacity);
-  o.name = "tracker";
-  return o;
+  return core::WorkerPoolOptions::OneThread(static_cast<std::size_t>(options.input_queue_capacity),
+                                            "tracker");
 }
 
 }  // namespace

@@ -6,8 +6,8 @@
 #include <set>
 
 #include "core/timing.h"
-#include "features/bow_matching.h"
 #include "geometry/pnp.h"
+#include "map/point_matching.h"
 #include "optim/pose_only.h"
 
 namespace dspslam::tracking {
@@ -251,44 +251,29 @@ bool Tracker::Relocalise(FrameData* f, TrackResult* r) {
   features::FeatureVector fv;
   const features::BowVector bow = vocabulary_->Transform(f->features.descriptors, &fv);
   map::KeyframeQueryOptions q;
-  q.max_results = 5;
+  q.max_results = options_.relocalise_candidates;
   for (const map::KeyframeCandidate& c : database_->Query(bow, q)) {
     const std::optional<map::Keyframe> kf = map_->GetKeyframe(c.id);
     if (!kf) continue;
-    features::FeatureVector fk;
-    vocabulary_->Transform(kf->features.descriptors, &fk);
-    std::vector<bool> has_point(kf->points.size());
-    for (std::size_t j = 0; j < has_point.size(); ++j) has_point[j] = kf->points[j] != kNoId;
-    std::vector<int> keypoints;
-    std::vector<PointId> ids;
-    for (const auto& [i, j] : features::MatchByWords(f->features, fv, kf->features, fk, has_point,
-                                                     options_.matcher.tight_distance, 0.75)) {
-      if (f->movable[i] || f->bearing[i].squaredNorm() == 0) continue;
-      keypoints.push_back(i);
-      ids.push_back(kf->points[j]);
-    }
-    const std::vector<std::optional<map::PointView>> views = map_->GetPointViews(ids);
-    std::vector<int> used;
-    std::vector<Vec3> bearings, points;
-    for (std::size_t k = 0; k < ids.size(); ++k) {
-      if (!views[k]) continue;
-      used.push_back(static_cast<int>(k));
-      bearings.push_back(f->bearing[keypoints[k]]);
-      points.push_back(views[k]->p_world);
-    }
-    if (points.size() < 15) continue;
+    map::PointMatchMap matched;
+    map::AddKeyframeMatches(f->features, fv, *kf, *vocabulary_, options_.matcher.tight_distance,
+                            options_.relocalise_ratio, &matched);
+    std::erase_if(matched, [&](const auto& m) { return f->movable[m.first]; });
+    const map::PointMatches m = map::ResolveMatches(*map_, matched, f->bearing);
+    if (m.size() < options_.relocalise_min_matches) continue;
     geometry::PnpOptions pnp;
-    pnp.max_angle_rad = 0.004;  // ≈ 2.8 px at f = 700
-    pnp.min_inliers = 15;
+    pnp.max_angle_rad = options_.relocalise_max_angle_rad;
+    pnp.min_inliers = options_.relocalise_min_matches;
     pnp.seed = static_cast<uint64_t>(f->index) + 1;
-    const std::optional<geometry::PnpResult> res = geometry::SolvePnpRansac(bearings, points, pnp);
+    const std::optional<geometry::PnpResult> res =
+        geometry::SolvePnpRansac(m.bearings, m.p_world, pnp);
     if (!res) continue;
     for (int i = 0; i < f->size(); ++i) f->ClearMatch(i);
     for (int n : res->inliers) {
-      const int k = used[n];
-      f->matched[keypoints[k]] = true;
-      f->points[keypoints[k]] = ids[k];
-      f->p_world[keypoints[k]] = points[n];
+      const int i = m.keypoints[n];
+      f->matched[i] = true;
+      f->points[i] = m.points[n];
+      f->p_world[i] = m.p_world[n];
     }
     f->T_world_cam = res->T_cam_world.Inverse();
     const map::KeyframeId previous = reference_;

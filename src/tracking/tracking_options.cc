@@ -17,6 +17,11 @@ void TrackingOptions::Check() const {
   if (!(search_radius_px > 0) || !(local_radius_px > 0)) fail("search radii must be > 0");
   if (max_local_keyframes < 1) fail("max_local_keyframes must be >= 1");
   if (min_inliers < 6) fail("min_inliers must be >= 6");
+  if (relocalise_min_inliers < 6) fail("relocalise_min_inliers must be >= 6");
+  if (relocalise_candidates < 1) fail("relocalise_candidates must be >= 1");
+  if (relocalise_min_matches < 4) fail("relocalise_min_matches must be >= 4");
+  if (!(relocalise_ratio > 0 && relocalise_ratio <= 1)) fail("relocalise_ratio must be in (0, 1]");
+  if (!(relocalise_max_angle_rad > 0)) fail("relocalise_max_angle_rad must be > 0");
   if (keyframe_max_frames < 1) fail("keyframe_max_frames must be >= 1");
   if (!(keyframe_track_ratio > 0 && keyframe_track_ratio <= 1)) {
     fail("keyframe_track_ratio must be in (0, 1]");

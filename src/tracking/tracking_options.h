@@ -27,6 +27,10 @@ struct TrackingOptions {
   /// Relocalisation (with a keyframe database, Tracker::SetPlaceRecognition): inliers of the
   /// local-map optimisation that accept a pose found by PnP (ORB-SLAM: 50).
   int relocalise_min_inliers = 50;
+  int relocalise_candidates = 5;            ///< database keyframes tried per lost frame
+  int relocalise_min_matches = 15;          ///< BoW matches, and PnP inliers, to try a candidate
+  double relocalise_ratio = 0.75;           ///< best / second-best distance of a BoW match
+  double relocalise_max_angle_rad = 0.004;  ///< PnP inlier angle (≈ 2.8 px at f = 700)
   /// Track against the map without changing it (a loaded map): no keyframes, no new segments;
   /// lost frames relocalise.
   bool localize_only = false;
