@@ -26,6 +26,7 @@ struct EvalTrajArgs {
   double max_dt_s = 0.01;
   int rpe_delta = 1;
   double rpe_delta_m = 0.0;
+  std::vector<std::string> align_like;  ///< EST GT: fit the alignment to this pair instead
   std::string json;
 };
 
@@ -58,6 +59,19 @@ void RunEvalTraj(const EvalTrajArgs& args) {
   options.max_dt_ns = static_cast<int64_t>(std::llround(args.max_dt_s * 1e9));
   options.rpe.delta_frames = args.rpe_delta;
   options.rpe.delta_m = args.rpe_delta_m;
+  if (!args.align_like.empty()) {
+    // The frame of a saved map: the alignment of the run that made it, against its own drive.
+    const std::string& ref_est = args.align_like[0];
+    const std::string& ref_gt = args.align_like[1];
+    const io::Trajectory re = io::ReadTrajectory(ref_est, FormatOf(ref_est, args.format));
+    const io::Trajectory rg = io::ReadTrajectory(ref_gt, FormatOf(ref_gt, args.format));
+    eval::TrajectoryEvalOptions ref = options;
+    try {
+      options.given_alignment = eval::EvaluateTrajectory(rg, re, ref).T_gt_est;
+    } catch (const core::InputError& e) {
+      core::ThrowInputError("--align-like " + ref_est + " " + ref_gt, e.what());
+    }
+  }
 
   eval::TrajectoryReport report;
   try {
@@ -224,7 +238,8 @@ void AddEvalCommands(CLI::App& app) {
       "     within --max-dt, one-to-one, in order) or by line index (KITTI);\n"
       "  3. aligns the estimate to the ground truth by least squares on the paired positions:\n"
       "     se3 (rotation + translation, like evo -a), sim3 (and scale, like evo -as; use it for\n"
-      "     monocular runs) or none;\n"
+      "     monocular runs) or none; or with --align-like EST GT applies the alignment fitted to\n"
+      "     another pair (a drive localised in a saved map, in the frame of the mapping run);\n"
       "  4. reports ATE (position error in m and rotation error in deg after alignment: rmse,\n"
       "     mean, median, std, max), RPE (error of the relative motion over --rpe-delta frames\n"
       "     or --rpe-delta-m metres) and the KITTI odometry drift (t_rel in %, r_rel in\n"
@@ -234,6 +249,8 @@ void AddEvalCommands(CLI::App& app) {
       "  dspslam eval traj --gt tests/data/example_gt.tum --est tests/data/example_est.tum "
       "--align sim3\n"
       "  dspslam eval traj --gt 00.txt --est CameraTrajectory_kitti.txt --json report.json\n"
+      "  dspslam eval traj --gt drive2/groundtruth/poses_tum.txt --est loc/trajectory.tum \\\n"
+      "      --align-like map/trajectory.tum drive1/groundtruth/poses_tum.txt\n"
       "Formulas, association rules and the JSON schema: docs/eval.md.\n");
   auto args = std::make_shared<EvalTrajArgs>();
   traj->add_option("--gt", args->gt, "ground-truth trajectory file (TUM or KITTI)")
@@ -247,6 +264,13 @@ void AddEvalCommands(CLI::App& app) {
                    "sim3 (also scale, for monocular runs) or none")
       ->check(CLI::IsMember({"se3", "sim3", "none"}))
       ->capture_default_str();
+  traj->add_option("--align-like", args->align_like,
+                   "fit the alignment to another pair, EST GT, and apply it to this one: a drive "
+                   "localised in a saved map (run --load-map --localize-only), measured in the "
+                   "frame of the run that made the map, EST its trajectory and GT its ground "
+                   "truth")
+      ->expected(2)
+      ->type_name("EST GT");
   traj->add_option("--format", args->format,
                    "file format of both files: auto (8 numbers per line = TUM, 12 = KITTI), tum "
                    "or kitti")

@@ -37,6 +37,7 @@ struct RunArgs {
   std::vector<std::string> set;  ///< settings overrides, KEY=VALUE
   std::string save_map;
   bool loop_closing = false;
+  bool no_global_ba = false;
   bool localize_only = false;
   std::string load_map;
   std::string blank_frames;  ///< FIRST:COUNT
@@ -208,11 +209,17 @@ void Run(const RunArgs& args) {
     }
     options.system.vocabulary =
         std::make_shared<const features::Vocabulary>(features::Vocabulary::Load(file));
-    if (args.loop_closing) options.system.loop = loop::LoopOptions{};
+    if (args.loop_closing) {
+      options.system.loop = loop::LoopOptions{};
+      options.system.loop->global_ba.enabled = !args.no_global_ba;
+    }
     spdlog::info("place recognition with the vocabulary {} ({} words)", file.string(),
                  options.system.vocabulary->num_words());
   } else if (!args.vocabulary.empty()) {
     core::ThrowInputError("--vocabulary", "needs --loop-closing or --localize-only");
+  }
+  if (args.no_global_ba && !args.loop_closing) {
+    core::ThrowInputError("--no-global-ba", "needs --loop-closing");
   }
   if (!args.load_map.empty()) {
     options.load_map = args.load_map;
@@ -289,7 +296,10 @@ void AddRunCommand(CLI::App& app) {
                 "with --load-map: track against the map without changing it (no keyframes, no "
                 "new segments; lost frames relocalise)");
   cmd->add_flag("--loop-closing", args->loop_closing,
-                "recognise revisited places and close loops (bag of words, PnP check, pose graph)");
+                "recognise revisited places and close loops (bag of words, PnP check, pose graph, "
+                "then a global BA in the background)");
+  cmd->add_flag("--no-global-ba", args->no_global_ba,
+                "with --loop-closing: no global BA after a loop (the pose graph alone)");
   cmd->add_option("--vocabulary", args->vocabulary,
                   "ORB vocabulary for --loop-closing (default: models/orb_vocabulary.dbow; "
                   "dspslam train-vocabulary makes one)");

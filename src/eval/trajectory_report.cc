@@ -103,8 +103,10 @@ TrajectoryReport EvaluateTrajectory(const io::Trajectory& gt, const io::Trajecto
   report.mean_abs_dt_s = dt_sum / static_cast<double>(report.associated);
 
   report.alignment_mode = options.alignment;
+  report.alignment_given = options.given_alignment.has_value();
   const std::optional<geometry::Sim3> T_gt_est =
-      AlignTrajectories(gt, est, association, options.alignment);
+      options.given_alignment ? options.given_alignment
+                              : AlignTrajectories(gt, est, association, options.alignment);
   if (!T_gt_est) {
     core::ThrowInputError(kWhere,
                           fmt::format("cannot align with {}: the {} associated estimated "
@@ -167,6 +169,7 @@ Json ToJson(const TrajectoryReport& report) {
   if (q.w() < 0) q.coeffs() = -q.coeffs();
   j["alignment"] = {
       {"mode", ToString(report.alignment_mode)},
+      {"given", report.alignment_given},
       {"scale", S.scale()},
       {"rotation_angle_deg", geometry::RotationAngle(S.rotation()) * kRadToDeg},
       {"quaternion_xyzw", {q.x(), q.y(), q.z(), q.w()}},
@@ -247,7 +250,8 @@ std::string FormatReportTable(const TrajectoryReport& r) {
   const char* mode = r.alignment_mode == AlignmentMode::kNone  ? "none"
                      : r.alignment_mode == AlignmentMode::kSE3 ? "SE3"
                                                                : "Sim3";
-  out += fmt::format("  alignment     {}: p_gt = s R p_est + t with\n", mode);
+  out += fmt::format("  alignment     {}{}: p_gt = s R p_est + t with\n", mode,
+                     r.alignment_given ? " (given, fitted to another pair)" : "");
   out += fmt::format(
       "                s = {:.6f}, R = {:.4f} deg about [{:.4f} {:.4f} {:.4f}], "
       "t = [{:.4f} {:.4f} {:.4f}] m\n",

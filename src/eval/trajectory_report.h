@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,9 @@ struct TrajectoryEvalOptions {
   AlignmentMode alignment = AlignmentMode::kSE3;  ///< none, SE3 (evo -a) or Sim3 (evo -as)
   RpeOptions rpe;                                 ///< RPE step (default 1 frame)
   DriftOptions drift;                             ///< KITTI drift lengths and step
+  /// Set: applied instead of fitting `alignment` to this pair. A drive localised in a saved map
+  /// is measured in the map's frame, with the alignment fitted to the run that made the map.
+  std::optional<geometry::Sim3> given_alignment;
   /// Throws std::invalid_argument naming the field when a value is out of range.
   void Check() const;
 };
@@ -43,7 +47,8 @@ struct TrajectoryReport {
   double max_abs_dt_s = 0;     ///< max |t_gt − t_est| over the pairs
 
   AlignmentMode alignment_mode = AlignmentMode::kSE3;
-  geometry::Sim3 T_gt_est;  ///< applied to the estimate (identity for none)
+  bool alignment_given = false;  ///< T_gt_est came from the options, not from this pair
+  geometry::Sim3 T_gt_est;       ///< applied to the estimate (identity for none)
 
   double gt_length_m = 0;   ///< ground-truth path length over the associated poses
   double est_length_m = 0;  ///< aligned estimate's path length over the associated poses

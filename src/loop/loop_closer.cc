@@ -33,6 +33,7 @@ void LoopOptions::Check() const {
   if (covisibility_edges < 1) fail("covisibility_edges must be >= 1");
   if (queue_capacity < 1) fail("queue_capacity must be >= 1");
   pose_graph.Check();
+  global_ba.Check();
 }
 
 namespace {
@@ -121,11 +122,13 @@ std::optional<LoopCorrection> LoopCloser::ProcessKeyframe(KeyframeId id) {
     // Map merge: the whole current segment moves rigidly with its verified keyframe.
     loop->merge_from = kf->segment;
     loop->merge_into = match->segment;
+    loop->segment = match->segment;
     const SE3 T_new_old = loop->T_world_cam.at(id) * kf->T_world_cam.Inverse();
     for (const auto& [k, T] : map_->KeyframePoses(kf->segment)) {
       loop->T_world_cam[k] = T_new_old * T;
     }
   } else {
+    loop->segment = kf->segment;
     SolvePoseGraph(*kf, &*loop);
   }
   loop->graph_ms = graph.ElapsedMs();

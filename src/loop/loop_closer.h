@@ -10,7 +10,8 @@
 //     inliers must agree with the pose: the map is metric, so the loop is an SE3, not a Sim3;
 //   4 correction: a pose graph over the segment's keyframes (odometry and strong covisibility
 //     edges from the current poses, loop edges from the check), robust (Huber) loss; the map
-//     then moves rigidly with each keyframe and the matched points are fused.
+//     then moves rigidly with each keyframe and the matched points are fused;
+//   5 a global BA over the segment (global_ba.h) in its own thread, aborted by a newer loop.
 // Steps 1-4 run in the LoopCloser's own thread (or inline in sync mode) and only read the map;
 // the correction is handed to the owner (System), which applies it while tracking and local
 // mapping are between frames and keyframes, so nothing optimises against a half-moved map.
@@ -27,6 +28,7 @@
 #include "core/worker_pool.h"
 #include "features/vocabulary.h"
 #include "geometry/pnp.h"
+#include "loop/global_ba.h"
 #include "map/keyframe_database.h"
 #include "map/map.h"
 #include "optim/pose_graph.h"
@@ -49,7 +51,8 @@ struct LoopOptions {
   double sigma_rotation = 0.005;    ///< pose-graph edge noise, rad per axis
   int covisibility_edges = 100;     ///< shared points for an essential-graph covisibility edge
   optim::PoseGraphOptions pose_graph;
-  int queue_capacity = 32;  ///< keyframes waiting for the loop closer
+  GlobalBaOptions global_ba;  ///< the BA over the whole segment after each correction
+  int queue_capacity = 32;    ///< keyframes waiting for the loop closer
 
   void Check() const;
 };
@@ -68,6 +71,7 @@ struct LoopCorrection {
   /// Map merge (the match is in an older segment, e.g. from before a tracking loss): the
   /// current segment moves rigidly onto it and joins it. -1: a loop within one segment.
   int merge_from = -1, merge_into = -1;
+  int segment = -1;  ///< the segment the corrected keyframes are in afterwards
   /// Loop inliers: (current keyframe's keypoint, the old map point it saw).
   std::vector<std::pair<int, map::PointId>> fusions;
   double detect_ms = 0, graph_ms = 0;  ///< place recognition + check, pose graph

@@ -484,31 +484,48 @@ Window Map::GetWindow(KeyframeId kf, int max_free, int max_fixed) const {
     const Keyframe& other = keyframes_.at(id);
     if (other.segment == segment) w.free_keyframes[id] = other.T_world_cam;
   }
-  for (const auto& [id, T] : w.free_keyframes) {
+  FillWindowLocked(max_fixed, &w);
+  return w;
+}
+
+Window Map::SegmentWindow(int segment) const {
+  std::lock_guard lock(mutex_);
+  Window w;
+  for (const auto& [id, kf] : keyframes_) {
+    if (kf.segment == segment)
+      w.free_keyframes.emplace_hint(w.free_keyframes.end(), id, kf.T_world_cam);
+  }
+  FillWindowLocked(0, &w);
+  return w;
+}
+
+void Map::FillWindowLocked(int max_fixed, Window* w) const {
+  for (const auto& [id, T] : w->free_keyframes) {
     for (PointId pid : keyframes_.at(id).points) {
-      if (pid != kNoId) w.points[pid] = points_.at(pid).p_world;
+      if (pid != kNoId) w->points[pid] = points_.at(pid).p_world;
     }
   }
   // Fixed keyframes: the ones outside the window that see its points most.
-  std::map<KeyframeId, int> counts;
-  for (const auto& [pid, p] : w.points) {
-    for (const auto& [other, kp] : points_.at(pid).observations) {
-      if (!w.free_keyframes.count(other)) ++counts[other];
+  if (max_fixed > 0) {
+    std::map<KeyframeId, int> counts;
+    for (const auto& [pid, p] : w->points) {
+      for (const auto& [other, kp] : points_.at(pid).observations) {
+        if (!w->free_keyframes.count(other)) ++counts[other];
+      }
+    }
+    for (const auto& [id, n] : SortCounts(counts, max_fixed, 1)) {
+      w->fixed_keyframes[id] = keyframes_.at(id).T_world_cam;
     }
   }
-  for (const auto& [id, n] : SortCounts(counts, max_fixed, 1)) {
-    w.fixed_keyframes[id] = keyframes_.at(id).T_world_cam;
-  }
-  for (const auto& [pid, p] : w.points) {
+  for (const auto& [pid, p] : w->points) {
     for (const auto& [kf_id, kp] : points_.at(pid).observations) {
-      if (!w.free_keyframes.count(kf_id) && !w.fixed_keyframes.count(kf_id)) continue;
+      if (!w->free_keyframes.count(kf_id) && !w->fixed_keyframes.count(kf_id)) continue;
       const Keyframe& k = keyframes_.at(kf_id);
       const features::Keypoint& key = k.features.keypoints[kp];
-      w.observations.push_back(
+      w->observations.push_back(
           {kf_id, pid, kp, key.uv, key.octave, k.depth[kp], k.depth_sigma[kp]});
     }
   }
-  return w;
 }
 
 void Map::ApplyWindow(const std::map<KeyframeId, SE3>& T_world_cam,

@@ -142,6 +142,8 @@ class Map {
   /// The window of `kf`: it and up to `max_free - 1` covisible keyframes of its segment are
   /// free, the keyframes seeing their points (up to `max_fixed`) fixed.
   Window GetWindow(KeyframeId kf, int max_free, int max_fixed) const;
+  /// Every keyframe of a segment free, with all their points (the global BA after a loop).
+  Window SegmentWindow(int segment) const;
   /// Writes optimised poses and positions back (entities erased meanwhile are skipped) and
   /// removes the given outlier observations.
   void ApplyWindow(const std::map<KeyframeId, geometry::SE3>& T_world_cam,
@@ -193,6 +195,9 @@ class Map {
   void AddObservationLocked(MapPoint& point, Keyframe& kf, int keypoint);
   void ErasePointLocked(PointId id);
   void UpdatePointLocked(MapPoint& point);  // descriptor, normal, distance range
+  // The points of w's free keyframes, up to max_fixed keyframes that see them most, and the
+  // observations among them.
+  void FillWindowLocked(int max_fixed, Window* w) const;
   std::vector<std::pair<KeyframeId, int>> CovisibleLocked(KeyframeId kf, int max_count,
                                                           int min_shared) const;
 

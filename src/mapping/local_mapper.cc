@@ -11,6 +11,7 @@
 #include "core/timing.h"
 #include "features/matcher.h"
 #include "mapping/epipolar_pencil.h"
+#include "optim/map_problem.h"
 
 namespace dspslam::mapping {
 
@@ -255,33 +256,10 @@ int LocalMapper::LocalBundleAdjustment(KeyframeId kf) {
   const map::Window w =
       map_->GetWindow(kf, options_.ba_free_keyframes, options_.ba_fixed_keyframes);
   if (w.free_keyframes.size() < 2 || w.points.empty()) return 0;
-  optim::BaProblem problem;
+  optim::BaProblem problem = optim::ProblemFromWindow(w, options_.scale_factor);
   std::map<KeyframeId, int> kf_index;
-  std::map<PointId, int> point_index;
-  auto add_keyframes = [&](const std::map<KeyframeId, SE3>& kfs, bool fixed) {
-    for (const auto& [id, T] : kfs) {
-      kf_index[id] = static_cast<int>(problem.keyframes.size());
-      problem.keyframes.push_back({id, T.Inverse(), fixed});
-    }
-  };
-  add_keyframes(w.free_keyframes, false);
-  add_keyframes(w.fixed_keyframes, true);
-  // The segment's first keyframe anchors the gauge when it is in the window.
-  for (const auto& [id, p] : w.points) {
-    point_index[id] = static_cast<int>(problem.points.size());
-    problem.points.push_back({id, p, false});
-  }
-  for (const map::WindowObservation& o : w.observations) {
-    optim::BaObservation b;
-    b.keyframe = kf_index.at(o.keyframe);
-    b.point = point_index.at(o.point);
-    b.uv = o.uv;
-    b.sigma_px = std::pow(options_.scale_factor, o.octave);
-    if (o.depth > 0) {
-      b.depth = o.depth;
-      b.sigma_depth = o.depth_sigma;
-    }
-    problem.observations.push_back(b);
+  for (size_t i = 0; i < problem.keyframes.size(); ++i) {
+    kf_index[problem.keyframes[i].id] = static_cast<int>(i);
   }
   // Joint BA (paper; REFERENCE §5): static reconstructed objects seen by the window's keyframes
   // join with camera–object relative-pose edges; their poses feed back to the map.
@@ -307,26 +285,21 @@ int LocalMapper::LocalBundleAdjustment(KeyframeId kf) {
   // Finished reconstructions are integrated between the solver's iterations, so they do not
   // wait for the BA (it is most of a keyframe's mapping time). An object whose pose a result
   // replaced meanwhile keeps that pose: the BA moved the one it replaced.
-  std::function<void()> integrate;
-  if (objects_ != nullptr) integrate = [this] { objects_->IntegrateResults(); };
+  std::function<bool()> integrate;
+  if (objects_ != nullptr) {
+    integrate = [this] {
+      objects_->IntegrateResults();
+      return true;
+    };
+  }
   const optim::BaResult result = optim::SolveBundleAdjustment(*camera_, &problem, ba, integrate);
   for (const optim::BaObject& o : problem.objects) {
     map_->EditObject(o.id, [&](map::MapObject& m) {
       if (!m.moving && m.version == object_version.at(o.id)) m.T_world_obj = o.T_world_obj;
     });
   }
-  std::map<KeyframeId, SE3> poses;
-  for (const optim::BaKeyframe& k : problem.keyframes) {
-    if (!k.fixed) poses[k.id] = k.T_cam_world.Inverse();
-  }
-  std::map<PointId, Vec3> positions;
-  for (const optim::BaPoint& p : problem.points) positions[p.id] = p.p_world;
-  std::vector<std::pair<PointId, KeyframeId>> outliers;
-  for (const optim::BaObservation& o : problem.observations) {
-    if (!o.inlier)
-      outliers.emplace_back(problem.points[o.point].id, problem.keyframes[o.keyframe].id);
-  }
-  map_->ApplyWindow(poses, positions, outliers);
+  const optim::WindowSolution solution = optim::SolutionOf(problem);
+  map_->ApplyWindow(solution.T_world_cam, solution.p_world, solution.outliers);
   return result.num_outliers;
 }
 

@@ -1,1 +1,1 @@
-dspslam_module(optim DEPS camera LIBS Ceres::ceres)
+dspslam_module(optim DEPS camera map LIBS Ceres::ceres)

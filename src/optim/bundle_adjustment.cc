@@ -21,17 +21,20 @@
 namespace dspslam::optim {
 namespace {
 
-// Runs a caller's function after each Ceres iteration (Ceres calls it in the solving thread).
+// Runs a caller's function after each Ceres iteration (Ceres calls it in the solving thread);
+// its false aborts the solve.
 class CallbackEachIteration final : public ceres::IterationCallback {
  public:
-  explicit CallbackEachIteration(const std::function<void()>& f) : f_(f) {}
+  explicit CallbackEachIteration(const std::function<bool()>& f) : f_(f) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-    f_();
-    return ceres::SOLVER_CONTINUE;
+    if (f_()) return ceres::SOLVER_CONTINUE;
+    aborted = true;
+    return ceres::SOLVER_ABORT;
   }
+  bool aborted = false;
 
  private:
-  const std::function<void()>& f_;
+  const std::function<bool()>& f_;
 };
 
 void Require(bool ok, const char* field, const char* what) {
@@ -82,7 +85,7 @@ void BaOptions::Check() const {
 
 BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
                                const BaOptions& options,
-                               const std::function<void()>& between_iterations) {
+                               const std::function<bool()>& between_iterations) {
   options.Check();
   if (problem == nullptr) throw std::invalid_argument("SolveBundleAdjustment: problem is null");
   CheckProblem(*problem);
@@ -249,6 +252,7 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
     usable = first.IsSolutionUsable();
     converged = first.termination_type == ceres::CONVERGENCE;
   }
+  if (hook.aborted) usable = false;  // keep the input: the caller discards an aborted solve
   if (usable && options.refine_iterations > 0) {
     // Second pass without the outliers and without the robust loss (as ORB-SLAM2's local BA).
     bool removed = false;
@@ -272,6 +276,8 @@ BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* pro
       converged = second.termination_type == ceres::CONVERGENCE;
     }
   }
+  if (hook.aborted) usable = false;
+  result.aborted = hook.aborted;
   result.converged = usable && converged;
 
   if (!usable) {

@@ -85,14 +85,17 @@ struct BaResult {
   bool refined = false;    ///< the second pass ran (the first removed some outlier)
   bool converged = false;  ///< the last pass met a Ceres tolerance (not the iteration cap) and
                            ///< its solution is usable; when unusable nothing is written back
+  bool aborted = false;    ///< `between_iterations` stopped it: the problem keeps its input
 };
 
 /// Solves in place. Throws std::invalid_argument for indices out of range. `between_iterations`,
 /// when set, is called in the calling thread after every solver iteration: the local mapper
 /// integrates finished reconstructions there (paper Alg. 2, line 8: it checks the result queue
 /// periodically), so a result does not wait for the whole BA. It must not touch `problem`.
+/// Returning false aborts the solve (a newer loop aborts the global BA): `problem` then keeps the
+/// caller's values and `aborted` is set.
 BaResult SolveBundleAdjustment(const camera::CameraModel& camera, BaProblem* problem,
                                const BaOptions& options = {},
-                               const std::function<void()>& between_iterations = {});
+                               const std::function<bool()>& between_iterations = {});
 
 }  // namespace dspslam::optim

@@ -198,7 +198,10 @@ TEST(BundleAdjustment, IterationHookRunsEachIterationAndChangesNothing) {
   options.refine_iterations = 3;
   SolveBundleAdjustment(*camera, &plain, options);
   int calls = 0;
-  SolveBundleAdjustment(*camera, &hooked, options, [&calls] { ++calls; });
+  SolveBundleAdjustment(*camera, &hooked, options, [&calls] {
+    ++calls;
+    return true;
+  });
   // Ceres calls it after iteration 0 (the start) and after each step: 2..5 in the first pass,
   // 2..4 in the second.
   EXPECT_GE(calls, 4);
@@ -206,6 +209,28 @@ TEST(BundleAdjustment, IterationHookRunsEachIterationAndChangesNothing) {
   for (size_t k = 0; k < plain.keyframes.size(); ++k) {
     EXPECT_EQ(plain.keyframes[k].T_cam_world.Matrix(), hooked.keyframes[k].T_cam_world.Matrix());
   }
+}
+
+// The global BA is aborted by a newer loop through the hook: the problem keeps its input.
+TEST(BundleAdjustment, HookReturningFalseAbortsAndKeepsTheInput) {
+  const auto camera = camera::MakeCamera(camera::test::DistortedPinholeOptions());
+  Window w = MakeWindow(*camera, 5, 200, 0.05, 7);
+  w.problem.keyframes[0].fixed = true;
+  Rng rng(3);
+  for (size_t k = 1; k < w.problem.keyframes.size(); ++k) {
+    w.problem.keyframes[k].T_cam_world = test::Perturb(w.T_true[k], 0.2, 1 * kDeg, &rng);
+  }
+  BaProblem p = w.problem;
+  int calls = 0;
+  const BaResult r = SolveBundleAdjustment(*camera, &p, {}, [&calls] { return ++calls < 2; });
+  EXPECT_TRUE(r.aborted);
+  EXPECT_FALSE(r.converged);
+  EXPECT_EQ(calls, 2);
+  for (size_t k = 0; k < p.keyframes.size(); ++k) {
+    EXPECT_EQ(p.keyframes[k].T_cam_world.Matrix(), w.problem.keyframes[k].T_cam_world.Matrix());
+  }
+  for (size_t j = 0; j < p.points.size(); ++j)
+    EXPECT_EQ(p.points[j].p_world, w.problem.points[j].p_world);
 }
 
 TEST(BundleAdjustment, GaugeAndFixedBlocksAreHeldAndBadIndicesThrow) {

@@ -97,6 +97,19 @@ System::System(std::shared_ptr<const camera::CameraModel> camera,
   if (options_.loop && !options_.tracking.localize_only) {
     loop_ =
         std::make_unique<loop::LoopCloser>(options_.vocabulary, *options_.loop, &map_, &database_);
+    if (options_.loop->global_ba.enabled) {
+      global_ba_ = std::make_unique<loop::GlobalBundleAdjuster>(
+          camera, options_.loop->global_ba, options_.mapping.scale_factor, &map_);
+      global_ba_->SetResultHandler([this](loop::GlobalBaResult r) {
+        std::lock_guard lock(loop_mutex_);
+        if (r.stats.aborted) {
+          global_bas_.push_back(r.stats);  // nothing to apply
+          return;
+        }
+        pending_ba_ = std::move(r);  // replaces an older one: that is stale now
+        loop_waiting_ = true;
+      });
+    }
     if (options_.mode == RunMode::kSync) {
       // Inline, right after the mapper's keyframe: deterministic, nothing else is running.
       mapper_.SetKeyframeDone([this](map::KeyframeId kf) {
@@ -126,6 +139,7 @@ void System::Start() {
   if (options_.mode == RunMode::kSync) return;
   mapper_.Start();
   if (loop_) loop_->Start();
+  if (global_ba_) global_ba_->Start();
   tracking_.Start();
 }
 
@@ -225,23 +239,51 @@ void System::Stop() {
   mapper_.Stop();
   if (loop_) {
     loop_->Stop();
-    ApplyPendingLoop(false);  // nothing runs any more
+    ApplyPendingLoop(false);  // nothing runs any more; may request a global BA
+  }
+  if (global_ba_) {
+    global_ba_->Stop();  // finishes the last request: the final map has it
+    ApplyPendingLoop(false);
   }
   if (objects_) objects_->Finish();
 }
 
 void System::ApplyPendingLoop(bool rebase_tracker) {
   std::optional<loop::LoopCorrection> c;
+  std::optional<loop::GlobalBaResult> ba;
   {
     std::lock_guard lock(loop_mutex_);
     c.swap(pending_loop_);
+    ba.swap(pending_ba_);
     loop_waiting_ = false;
   }
-  if (!c) return;
+  if (!c && !ba) return;
   mapper_.PauseAndWait();
-  ApplyLoop(*c, rebase_tracker);
+  if (c) ApplyLoop(*c, rebase_tracker);  // requests a new global BA: `ba` is stale then
+  if (ba) ApplyGlobalBa(std::move(*ba), rebase_tracker);
   mapper_.Resume();
-  loop_->CorrectionDone();
+  if (c) loop_->CorrectionDone();
+}
+
+void System::ApplyGlobalBa(loop::GlobalBaResult r, bool rebase_tracker) {
+  const core::Timer timer;
+  loop::GlobalBaStats& s = r.stats;
+  s.applied = global_ba_->IsCurrent(r) && !r.solution.T_world_cam.empty();
+  if (s.applied) {
+    // The copy's keyframes take their solution and what was made meanwhile moves with them
+    // (ApplyCorrection); then the copy's points take theirs, and its outliers are dropped.
+    const std::map<map::KeyframeId, geometry::SE3> delta =
+        map_.ApplyCorrection(r.solution.T_world_cam);
+    map_.ApplyWindow({}, r.solution.p_world, r.solution.outliers);
+    if (rebase_tracker) tracker_.ApplyMapCorrection(delta);
+    if (objects_) objects_->OnMapCorrected(delta);
+    s.apply_ms = timer.ElapsedMs();
+  }
+  spdlog::info("global BA of segment {}: {} keyframes, {} points, {} outliers, {:.0f} ms{}",
+               s.segment, s.keyframes, s.points, s.outliers, s.ms,
+               s.applied ? "" : " (stale: a newer loop came, not applied)");
+  std::lock_guard lock(loop_mutex_);
+  global_bas_.push_back(s);
 }
 
 void System::ApplyLoop(const loop::LoopCorrection& c, bool rebase_tracker) {
@@ -273,13 +315,28 @@ void System::ApplyLoop(const loop::LoopCorrection& c, bool rebase_tracker) {
       e.merge ? "map segments merged" : "loop closed", e.current_frame, e.match_frame, e.inliers,
       e.correction_m, e.correction_deg, e.points_fused, e.objects_merged, e.detect_ms, e.graph_ms,
       e.apply_ms);
-  std::lock_guard lock(loop_mutex_);
-  loops_.push_back(e);
+  {
+    std::lock_guard lock(loop_mutex_);
+    loops_.push_back(e);
+  }
+  // Step 5: the global BA over the corrected segment (a newer loop aborts a running one).
+  if (global_ba_) {
+    if (options_.mode == RunMode::kSync) {
+      ApplyGlobalBa(global_ba_->Run(c.segment, global_ba_->generation()), rebase_tracker);
+    } else {
+      global_ba_->Request(c.segment);
+    }
+  }
 }
 
 std::vector<loop::LoopEvent> System::Loops() const {
   std::lock_guard lock(loop_mutex_);
   return loops_;
+}
+
+std::vector<loop::GlobalBaStats> System::GlobalBas() const {
+  std::lock_guard lock(loop_mutex_);
+  return global_bas_;
 }
 
 std::vector<FrameRecord> System::Frames() const {

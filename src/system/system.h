@@ -99,6 +99,8 @@ class System {
   std::vector<mapping::MappingTimes> MappingTimes() const { return mapper_.times(); }
   /// The loops closed so far (thread-safe).
   std::vector<loop::LoopEvent> Loops() const;
+  /// The global BAs run after them so far, aborted ones included (thread-safe).
+  std::vector<loop::GlobalBaStats> GlobalBas() const;
   /// The object front end's figures (empty without objects).
   objects::FrontEndStats ObjectStats() const;
   const map::Map& map() const { return map_; }
@@ -122,8 +124,11 @@ class System {
   void Handle(Event event);
   /// Applies a verified loop while the tracker is between frames and the mapper is held.
   void ApplyLoop(const loop::LoopCorrection& correction, bool rebase_tracker);
-  /// Threaded modes: applies the loop the LoopCloser left, if any (tracker thread, or Stop()).
+  /// Threaded modes: applies the loop the LoopCloser and the global BA the adjuster left, if
+  /// any (tracker thread, or Stop()).
   void ApplyPendingLoop(bool rebase_tracker);
+  /// Writes a global BA into the map when no newer loop made it stale (mapper held).
+  void ApplyGlobalBa(loop::GlobalBaResult result, bool rebase_tracker);
 
   SystemOptions options_;
   map::Map map_;
@@ -132,10 +137,13 @@ class System {
   mapping::LocalMapper mapper_;
   map::KeyframeDatabase database_;  // keyframes' words: loop closing and relocalisation
   std::unique_ptr<loop::LoopCloser> loop_;
+  std::unique_ptr<loop::GlobalBundleAdjuster> global_ba_;
   mutable std::mutex loop_mutex_;
   std::optional<loop::LoopCorrection> pending_loop_;  ///< guarded by loop_mutex_
-  std::atomic<bool> loop_waiting_{false};             ///< pending_loop_ is set
+  std::optional<loop::GlobalBaResult> pending_ba_;    ///< guarded by loop_mutex_
+  std::atomic<bool> loop_waiting_{false};             ///< pending_loop_ or pending_ba_ is set
   std::vector<loop::LoopEvent> loops_;                ///< guarded by loop_mutex_
+  std::vector<loop::GlobalBaStats> global_bas_;       ///< guarded by loop_mutex_
   std::atomic<int> frames_waiting_{0};
   std::atomic<int> frames_done_{0};
   std::atomic<int> frames_dropped_{0};

@@ -239,6 +239,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   out.objects = sys.map().Objects();
   out.object_stats = sys.ObjectStats();
   out.loops = sys.Loops();
+  out.global_bas = sys.GlobalBas();
   if (!options.save_map.empty()) io::WriteMapFile(options.save_map, sys.map().Contents());
   return out;
 }
@@ -311,6 +312,21 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                           {"detect_ms", e.detect_ms},
                           {"graph_ms", e.graph_ms},
                           {"apply_ms", e.apply_ms}});
+  }
+  j["global_ba"] = ordered_json::array();
+  for (const loop::GlobalBaStats& g : out.global_bas) {
+    j["global_ba"].push_back({{"segment", g.segment},
+                              {"keyframes", g.keyframes},
+                              {"points", g.points},
+                              {"observations", g.observations},
+                              {"outliers", g.outliers},
+                              {"aborted", g.aborted},
+                              {"applied", g.applied},
+                              {"converged", g.converged},
+                              {"initial_cost", g.initial_cost},
+                              {"final_cost", g.final_cost},
+                              {"ms", g.ms},
+                              {"apply_ms", g.apply_ms}});
   }
   j["wall_s"] = out.wall_s;
   j["fps"] = out.wall_s > 0 ? out.frames.size() / out.wall_s : 0.0;

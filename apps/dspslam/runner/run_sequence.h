@@ -63,9 +63,10 @@ struct RunOutput {
   std::vector<map::MapPoint> points;
   std::vector<map::MapObject> objects;
   objects::FrontEndStats object_stats;
-  std::vector<loop::LoopEvent> loops;  ///< loops closed, in order
-  double wall_s = 0;                   ///< from the first event to the end of Stop()
-  int frames_total = 0;                ///< camera frames fed (including dropped ones)
+  std::vector<loop::LoopEvent> loops;           ///< loops closed, in order
+  std::vector<loop::GlobalBaStats> global_bas;  ///< the global BAs after them, in order
+  double wall_s = 0;                            ///< from the first event to the end of Stop()
+  int frames_total = 0;                         ///< camera frames fed (including dropped ones)
   std::string mode;
 };
 
