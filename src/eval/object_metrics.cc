@@ -278,6 +278,8 @@ OrderedJson MetricsJson(const ObjectMetrics& m) {
   j["false_positives"] = m.false_positives;
   j["recall"] = OptionalJson(m.recall);
   j["duplicate_rate"] = OptionalJson(m.duplicate_rate);
+  j["duplicates_moved"] = m.duplicates_moved;
+  j["same_place_duplicate_rate"] = OptionalJson(m.same_place_duplicate_rate);
   j["false_positive_rate"] = OptionalJson(m.false_positive_rate);
   j["class_accuracy"] = OptionalJson(m.class_accuracy);
   j["position_error_m"] = StatsJson(m.position_error_m);
@@ -594,6 +596,14 @@ ObjectReport EvaluateObjects(const ObjectGroundTruth& gt, const ObjectEstimate& 
         }
       }
       r.outcome = std::isfinite(best) ? EstOutcome::kDuplicate : EstOutcome::kFalsePositive;
+      if (r.outcome == EstOutcome::kDuplicate) {
+        const auto it = std::find_if(gt.objects.begin(), gt.objects.end(),
+                                     [&](const GtObject& g) { return g.id == r.gt_id; });
+        const auto i = static_cast<std::size_t>(it - gt.objects.begin());
+        const auto taken = static_cast<std::size_t>(gt_match[i]);
+        r.moved = (gt_pose(i, j).translation() - gt_pose(i, taken).translation()).head<2>().norm() >
+                  options.match_radius_m;
+      }
       continue;
     }
     const auto i = static_cast<std::size_t>(est_match[j]);
@@ -656,10 +666,12 @@ ObjectReport EvaluateObjects(const ObjectGroundTruth& gt, const ObjectEstimate& 
       ++m.estimated;
       if (r.outcome == EstOutcome::kIgnored) ++m.ignored;
       if (r.outcome == EstOutcome::kDuplicate) ++m.duplicates;
+      if (r.outcome == EstOutcome::kDuplicate && r.moved) ++m.duplicates_moved;
       if (r.outcome == EstOutcome::kFalsePositive) ++m.false_positives;
     }
     m.recall = Ratio(m.matched, m.gt_counted);
     m.duplicate_rate = Ratio(m.duplicates, m.estimated);
+    m.same_place_duplicate_rate = Ratio(m.duplicates - m.duplicates_moved, m.estimated);
     m.false_positive_rate = Ratio(m.false_positives, m.estimated);
     m.class_accuracy = Ratio(m.class_correct, m.matched);
     m.position_error_m = core::Summarize(position);
@@ -738,6 +750,7 @@ nlohmann::ordered_json ToJson(const ObjectReport& report) {
                         {"center", {e.center.x(), e.center.y(), e.center.z()}},
                         {"ground_distance_m",
                          e.gt_id == 0 ? OrderedJson(nullptr) : OrderedJson(e.ground_distance_m)},
+                        {"moved", e.moved},
                         {"position_error_m", if_matched(e.position_error_m)},
                         {"yaw_error_deg", OptionalJson(e.yaw_error_deg)},
                         {"yaw_error_mod180_deg", OptionalJson(e.yaw_error_mod180_deg)},

@@ -13,8 +13,9 @@
 //  3. matching    one-to-one, greedy by the ground-plane (x, y) distance of the box centres,
 //                 within match_radius, over all ground-truth objects: an estimate that takes an
 //                 object that does not count is "ignored" (neither true nor false positive), an
-//                 unmatched estimate within the radius of a taken object is a duplicate, any
-//                 other unmatched estimate is a false positive.
+//                 unmatched estimate within the radius of a taken object is a duplicate (of an
+//                 object that "moved" when the two estimates saw it in places more than the
+//                 radius apart), any other unmatched estimate is a false positive.
 //  4. metrics     recall, duplicate and false-positive rates, class accuracy, centre error (3D),
 //                 yaw error of the forward axes on the ground plane (and modulo 180°), Chamfer
 //                 distance of the meshes as % of the ground-truth box diagonal; overall and per
@@ -134,6 +135,10 @@ struct EstObjectResult {
   EstOutcome outcome = EstOutcome::kFalsePositive;
   int gt_id = 0;  ///< the matched (or, for a duplicate, the nearest taken) object; 0 for none
   std::string gt_cls;
+  /// A duplicate of an object that had moved between the two sightings (the estimate that took
+  /// it saw it elsewhere): both are right for their time, and the map keeps an object that left
+  /// (forgetting it is the moving world's part), not the same object twice where it stands.
+  bool moved = false;
   geometry::Vec3 center = geometry::Vec3::Zero();  ///< box centre in the ground-truth world
   double ground_distance_m = 0;                ///< to the ground-truth centre, on the ground plane
   double position_error_m = 0;                 ///< 3D centre distance
@@ -152,9 +157,13 @@ struct ObjectMetrics {
   int estimated = 0;      ///< estimated objects
   int ignored = 0;        ///< estimates matched to objects that do not count
   int duplicates = 0;
+  int duplicates_moved = 0;  ///< of them, of an object that had moved (EstObjectResult::moved)
   int false_positives = 0;
-  std::optional<double> recall;               ///< matched / gt_counted
-  std::optional<double> duplicate_rate;       ///< duplicates / estimated
+  std::optional<double> recall;          ///< matched / gt_counted
+  std::optional<double> duplicate_rate;  ///< duplicates / estimated
+  /// (duplicates − duplicates_moved) / estimated: objects mapped twice where they stand, what a
+  /// revisit without loop closing (or a missed merge) leaves
+  std::optional<double> same_place_duplicate_rate;
   std::optional<double> false_positive_rate;  ///< false_positives / estimated
   std::optional<double> class_accuracy;       ///< class_correct / matched
   core::Summary position_error_m;

@@ -323,6 +323,25 @@ TEST_F(ObjectMetricsTest, DuplicateAndFalsePositiveAreCounted) {
   EXPECT_NEAR(*r.overall.false_positive_rate, 1.0 / 6.0, 1e-12);
   EXPECT_DOUBLE_EQ(*r.overall.recall, 1.0);
   EXPECT_EQ(r.per_class.at("car").duplicates, 1);
+  EXPECT_FALSE(Est(r, 21).moved);  // the same object twice where it stands
+  EXPECT_EQ(r.overall.duplicates_moved, 0);
+  EXPECT_NEAR(*r.overall.same_place_duplicate_rate, 1.0 / 6.0, 1e-12);
+}
+
+// A moving object seen at frame 0 and again at frame 9 (3.6 m on) by two estimates, each where
+// it was: a duplicate, but of an object that moved, not one mapped twice where it stands.
+TEST_F(ObjectMetricsTest, DuplicateOfAnObjectThatMovedIsMarked) {
+  std::vector<Json> objects = PerfectEstimates();
+  const SE3 at_frame_0 = gt_[4].PoseAtFrame(0);
+  objects.push_back(EstimateOf(
+      31, gt_[4], SE3(at_frame_0.rotation(), at_frame_0.translation() + Vec3(0, 0.3, 0)), "", {0}));
+  const ObjectReport r = Evaluate(objects);
+  EXPECT_EQ(Est(r, 15).outcome, EstOutcome::kMatched);  // exact at frame 9
+  ASSERT_EQ(Est(r, 31).outcome, EstOutcome::kDuplicate);
+  EXPECT_TRUE(Est(r, 31).moved);
+  EXPECT_EQ(r.overall.duplicates, 1);
+  EXPECT_EQ(r.overall.duplicates_moved, 1);
+  EXPECT_DOUBLE_EQ(*r.overall.same_place_duplicate_rate, 0.0);
 }
 
 TEST_F(ObjectMetricsTest, WrongClassLowersClassAccuracy) {
