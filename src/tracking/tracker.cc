@@ -193,6 +193,16 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
     inliers = TrackLocalMap(&f);
     r.times.local_map_ms = stage.ElapsedMs();
     r.num_inliers = inliers;
+    if (options_.localize_only && MapInliers(f) < options_.min_inliers) {
+      // Kept only by the depth points (ORB-SLAM's "visual odometry" state in localisation
+      // mode): find the map again while the motion is still known.
+      FrameData tracked = f;
+      if ((relocalised = Relocalise(&f, &r))) {
+        inliers = r.num_inliers;
+      } else {
+        f = std::move(tracked);
+      }
+    }
     if (inliers < options_.min_inliers && !(relocalised = Relocalise(&f, &r))) return lost(true);
   }
 
@@ -360,6 +370,12 @@ int Tracker::TrackLastFrame(FrameData* f, const SE3& predicted) {
   return Optimise(f);
 }
 
+int Tracker::MapInliers(const FrameData& f) {
+  int n = 0;
+  for (int i = 0; i < f.size(); ++i) n += f.matched[i] && f.points[i] != kNoId;
+  return n;
+}
+
 int Tracker::Optimise(FrameData* f) {
   std::vector<optim::PoseObservation> obs;
   std::vector<int> index;
@@ -449,6 +465,17 @@ int Tracker::TrackLocalMap(FrameData* f) {
   for (PointId id : tracked) visible.push_back(id);
   // Culling statistics; a map we only localise in stays exactly as loaded.
   if (!options_.localize_only) map_->IncreaseVisible(visible);
+  if (options_.localize_only) {
+    // The last frame's depth points were placed with the last pose: in a map that never gains
+    // keyframes they would carry that pose's error on (visual odometry drifting off the map;
+    // a 1.5 % focal error let it drift 16 m while "tracked"). With enough map points the pose
+    // comes from the map alone; the depth points only bridge frames where it has too few.
+    if (MapInliers(*f) >= options_.min_inliers) {
+      for (int i = 0; i < f->size(); ++i) {
+        if (f->matched[i] && f->points[i] == kNoId) f->ClearMatch(i);
+      }
+    }
+  }
 
   const int inliers = Optimise(f);
   std::vector<PointId> found;

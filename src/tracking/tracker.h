@@ -118,6 +118,8 @@ class Tracker {
   int TrackLastFrame(FrameData* f, const geometry::SE3& predicted);
   int TrackLocalMap(FrameData* f);
   int Optimise(FrameData* f);
+  /// Matches (after Optimise: inliers) that are map points, not the last frame's depth points.
+  static int MapInliers(const FrameData& f);
   bool NeedKeyframe(const FrameData& f, bool mapper_idle) const;
   map::KeyframeId InsertKeyframe(const FrameInput& input, const FrameData& f);
   void Remember(const FrameData& f);
