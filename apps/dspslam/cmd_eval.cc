@@ -1,6 +1,7 @@
 // `dspslam eval ...`: evaluation against ground truth. `eval traj` measures a trajectory (ATE,
 // RPE, KITTI drift) after association and alignment; `eval objects` measures the object map of a
 // run against the simulator's object ground truth (recall, duplicates, pose and shape errors).
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -54,6 +55,15 @@ void RunEvalTraj(const EvalTrajArgs& args) {
         any_kitti ? eval::AssociationMode::kIndex : eval::AssociationMode::kTimestamp;
   } else {
     options.association = *eval::ParseAssociationMode(args.associate);  // checked by CLI11
+  }
+  if (options.association == eval::AssociationMode::kIndex && gt.size() != est.size()) {
+    // Pairing line by line is only right when both files have one line per frame.
+    core::ThrowInputError(
+        "--est " + args.est + " against --gt " + args.gt,
+        fmt::format("{} estimated poses against {} ground-truth poses: pairing by line index "
+                    "(a KITTI file has no times) needs one line per frame in both (dspslam run "
+                    "writes trajectory.kitti so); give TUM files (paired by time) instead",
+                    est.size(), gt.size()));
   }
   options.alignment = *eval::ParseAlignmentMode(args.align);  // checked by CLI11
   options.max_dt_ns = static_cast<int64_t>(std::llround(args.max_dt_s * 1e9));

@@ -1,5 +1,6 @@
 // `dspslam run`: SLAM on a recorded sequence (generic folder, KITTI raw, KITTI odometry), in
 // offline, realtime or synchronous mode; writes trajectory, keyframes, map points, stats.json.
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -11,6 +12,7 @@
 
 #include "commands.h"
 #include "core/error.h"
+#include "progress.h"
 #include "runner/run_sequence.h"
 
 namespace dspslam::cli {
@@ -44,11 +46,9 @@ struct RunArgs {
   std::string vocabulary;
 };
 
-void PrintProgress(int done, int total, double elapsed_s) {
+std::string ProgressText(int done, int total, double elapsed_s) {
   const double fps = elapsed_s > 0 ? done / elapsed_s : 0.0;
-  std::fprintf(stderr, "\r[run] frame %d/%d  %.1f frames/s  %.1f s ", done, total, fps, elapsed_s);
-  if (done >= total) std::fprintf(stderr, "\n");
-  std::fflush(stderr);
+  return fmt::format("[run] frame {}/{}  {:.1f} frames/s  {:.1f} s", done, total, fps, elapsed_s);
 }
 
 // The folder the default decoder paths (models/<class>.dsdf) resolve against: the working
@@ -90,11 +90,17 @@ void Run(const RunArgs& args) {
   }
   const io::Settings settings =
       io::OverrideSettings(runner::ResolveSettings(*sequence, args.settings), overrides);
+  // Tracking starts a map only from LiDAR depth (there is no monocular mode yet): refuse a
+  // sequence without it before the run, not after tracking nothing.
   if (!settings.lidar) {
-    spdlog::warn(
-        "{}: no LiDAR; metric depth for tracking comes from LiDAR, so expect "
-        "initialisation to fail",
-        root);
+    core::ThrowInputError(root,
+                          "no LiDAR calibration (LiDAR.T_cam_lidar in the settings or "
+                          "sequence.yaml): the map starts from LiDAR depth");
+  }
+  if (sequence->info().num_scans() == 0) {
+    core::ThrowInputError(root,
+                          "no LiDAR scans (KITTI: velodyne/ or velodyne_points/ "
+                          "missing?): the map starts from LiDAR depth");
   }
 
   runner::RunOptions options;
@@ -232,7 +238,12 @@ void Run(const RunArgs& args) {
     }
     options.system.tracking.localize_only = true;
   }
-  if (!args.quiet) options.progress = PrintProgress;
+  ProgressLine progress;
+  if (!args.quiet) {
+    options.progress = [&progress](int done, int total, double elapsed_s) {
+      progress.Update(ProgressText(done, total, elapsed_s), done >= total);
+    };
+  }
   spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
                sequence->info().num_frames(), sequence->info().num_scans(),
                system::ToString(options.system.mode));
@@ -250,6 +261,17 @@ void Run(const RunArgs& args) {
       "%s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,map.glb,stats.json%s}\n",
       args.out.c_str(), out.objects.empty() ? "" : ",objects.json,meshes/");
   if (!args.save_map.empty()) std::printf("saved the map to %s\n", args.save_map.c_str());
+  if (s.frames_tracked == 0 && out.frames_total > 0) {
+    // The outputs are written (for a look at stats.json), but a run that tracked nothing failed.
+    const io::SequenceInfo& info = sequence->info();
+    core::ThrowInputError(
+        root, fmt::format("no frame was tracked ({} frames, {} scans): check that the camera "
+                          "calibration fits the {}x{} images and that the LiDAR scans overlap "
+                          "the image (LiDAR.T_cam_lidar, time offset); stats.json has the "
+                          "per-frame depth and inlier counts",
+                          out.frames_total, info.num_scans(), settings.camera.width,
+                          settings.camera.height));
+  }
 }
 
 }  // namespace
@@ -257,10 +279,15 @@ void Run(const RunArgs& args) {
 void AddRunCommand(CLI::App& app) {
   auto args = std::make_shared<RunArgs>();
   CLI::App* cmd = app.add_subcommand("run", "Run SLAM on a sequence and write the results");
-  cmd->add_option("--sequence", args->sequence, "generic sequence folder (dspslam sim writes one)");
-  cmd->add_option("--kitti-raw", args->kitti_raw,
-                  "KITTI raw drive folder (image_0N, velodyne_points)");
-  cmd->add_option("--kitti-odometry", args->kitti_odometry, "KITTI odometry sequence folder");
+  // The three readers are alternatives: one group in the help, one check in Run().
+  CLI::Option_group* input = cmd->add_option_group("Input", "exactly one of");
+  input->add_option("--sequence", args->sequence,
+                    "generic sequence folder (dspslam sim writes one; docs/sequence_format.md)");
+  input->add_option("--kitti-raw", args->kitti_raw,
+                    "KITTI raw drive folder (image_0N, velodyne_points, the calib_*.txt beside "
+                    "it or in it)");
+  input->add_option("--kitti-odometry", args->kitti_odometry,
+                    "KITTI odometry sequence folder (image_N, velodyne, calib.txt, times.txt)");
   cmd->add_option("--camera", args->camera, "KITTI camera index (default: raw 2, odometry 0)");
   cmd->add_option("--settings", args->settings,
                   "ORB-SLAM3 v1.0 settings file (replaces the sequence's calibration)");
@@ -344,6 +371,22 @@ void AddRunCommand(CLI::App& app) {
                   "the 80 COCO names, person as pedestrian)")
       ->delimiter(',');
   cmd->add_flag("--quiet", args->quiet, "no progress line");
+  cmd->footer(
+      "Outputs in --out: trajectory.tum (tracked frames), trajectory.kitti (one line per input\n"
+      "frame), keyframes.tum, map_points.ply, map.glb, stats.json and, with --objects,\n"
+      "objects.json and meshes/ (docs/slam.md, docs/objects.md).\n"
+      "Examples:\n"
+      "  dspslam sim --preset demo --out out/demo && dspslam run --sequence out/demo --out "
+      "out/run\n"
+      "  dspslam run --sequence out/demo --out out/run --objects \\\n"
+      "      --detections out/demo/detections/2d --detections-3d out/demo/detections/3d\n"
+      "  dspslam run --kitti-raw 2011_09_26/2011_09_26_drive_0052_sync --out out/kitti\n"
+      "  dspslam run --sequence out/loop --out out/run --loop-closing --save-map out/loop.dspmap\n"
+      "  dspslam run --sequence out/loop2 --out out/loc --load-map out/loop.dspmap "
+      "--localize-only\n"
+      "  dspslam run --sequence out/demo --out out/rt --mode realtime --preload\n"
+      "Exit codes: 0 done, 2 bad input or command line (the message names the file, key or\n"
+      "option), 1 any other failure.");
   cmd->callback([args] { Run(*args); });
 }
 

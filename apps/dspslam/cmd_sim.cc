@@ -1,5 +1,6 @@
 // `dspslam sim --preset NAME [--seed N] --out DIR [options]`: writes a synthetic sequence with
 // full ground truth (docs/simulator.md).
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -11,6 +12,7 @@
 
 #include "commands.h"
 #include "core/error.h"
+#include "progress.h"
 #include "sim/presets.h"
 #include "sim/simulator.h"
 
@@ -32,19 +34,15 @@ struct SimArgs {
   std::vector<std::string> set;
 };
 
-void PrintProgress(const sim::SimProgress& p) {
+std::string ProgressText(const sim::SimProgress& p) {
   const int done = p.frames_done + p.scans_done, total = p.frames_total + p.scans_total;
-  if (total <= 0) return;
   const int width = 30;
   const int fill = static_cast<int>(static_cast<double>(done) / total * width);
   const double fps = p.elapsed_s > 0 ? p.frames_done / p.elapsed_s : 0.0;
   const double eta = done > 0 ? p.elapsed_s * (total - done) / done : 0.0;
-  std::fprintf(stderr, "\r[%s%s] %5.1f%%  frames %d/%d  scans %d/%d  %.1f frames/s  eta %.0f s ",
-               std::string(fill, '#').c_str(), std::string(width - fill, '.').c_str(),
-               100.0 * done / total, p.frames_done, p.frames_total, p.scans_done, p.scans_total,
-               fps, eta);
-  if (done == total) std::fprintf(stderr, "\n");
-  std::fflush(stderr);
+  return fmt::format("[{}{}] {:5.1f}%  frames {}/{}  scans {}/{}  {:.1f} frames/s  eta {:.0f} s",
+                     std::string(fill, '#'), std::string(width - fill, '.'), 100.0 * done / total,
+                     p.frames_done, p.frames_total, p.scans_done, p.scans_total, fps, eta);
 }
 
 void RunSim(const SimArgs& args) {
@@ -85,8 +83,15 @@ void RunSim(const SimArgs& args) {
   } catch (const std::invalid_argument& e) {
     throw core::InputError(e.what());
   }
-  const sim::SimSummary s =
-      simulator->Run(args.out, args.quiet ? sim::ProgressCallback{} : PrintProgress);
+  ProgressLine line;
+  sim::ProgressCallback progress;
+  if (!args.quiet) {
+    progress = [&line](const sim::SimProgress& p) {
+      const int done = p.frames_done + p.scans_done, total = p.frames_total + p.scans_total;
+      if (total > 0) line.Update(ProgressText(p), done == total);
+    };
+  }
+  const sim::SimSummary s = simulator->Run(args.out, progress);
   std::printf("wrote %s\n", s.path.string().c_str());
   std::printf("  frames %d, scans %d, objects %d (seen %d, within 30 m %d), route %.0f m\n",
               s.frames, s.scans, s.objects, s.objects_seen, s.objects_near, s.route_length_m);

@@ -1,6 +1,7 @@
 // `dspslam train-decoder`: trains a class decoder (DeepSDF auto-decoder, decoder_training.h) on
 // a parametric shape family or on a folder of meshes and writes a decoder file
 // (docs/decoder_format.md). Same arguments and seed → byte-identical file.
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -15,6 +16,7 @@
 #include "commands.h"
 #include "core/error.h"
 #include "core/timing.h"
+#include "progress.h"
 #include "shape/decoder_training.h"
 #include "shape/shape_family.h"
 
@@ -45,15 +47,13 @@ struct TrainDecoderArgs {
   std::string command_line;
 };
 
-void PrintProgress(const shape::TrainingProgress& p) {
-  if (!isatty(fileno(stderr))) return;
+std::string ProgressText(const shape::TrainingProgress& p) {
   const int width = 30;
   const int filled = p.epochs > 0 ? width * p.epoch / p.epochs : width;
   std::string bar(filled, '=');
   bar.resize(width, ' ');
-  std::fprintf(stderr, "\r[%s] epoch %d/%d  loss %.5f  %.0f s%s", bar.c_str(), p.epoch, p.epochs,
-               p.loss, p.elapsed_s, p.epoch == p.epochs ? "\n" : "");
-  std::fflush(stderr);
+  return fmt::format("[{}] epoch {}/{}  loss {:.5f}  {:.0f} s", bar, p.epoch, p.epochs, p.loss,
+                     p.elapsed_s);
 }
 
 void RunTrainDecoder(const TrainDecoderArgs& args) {
@@ -85,7 +85,10 @@ void RunTrainDecoder(const TrainDecoderArgs& args) {
   options.points_per_shape = args.batch_points;
   if (args.lr_decoder > 0.0) options.decoder_learning_rate = args.lr_decoder;
   if (args.lr_code > 0.0) options.code_learning_rate = args.lr_code;
-  options.on_epoch = PrintProgress;
+  ProgressLine progress;
+  options.on_epoch = [&progress](const shape::TrainingProgress& p) {
+    progress.Update(ProgressText(p), p.epoch == p.epochs);
+  };
   try {
     options.Check();
   } catch (const std::invalid_argument& e) {

@@ -33,7 +33,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // CLI11 prints the help, the version or the error; every usage error is exit code 2 (its
+    // own codes, 101-120, are not what a shell script or the README expect).
+    return app.exit(e) == 0 ? 0 : 2;
   } catch (const dspslam::core::InputError& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 2;

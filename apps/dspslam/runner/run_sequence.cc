@@ -252,6 +252,26 @@ io::Trajectory TrackedTrajectory(const RunOutput& out) {
   return t;
 }
 
+io::Trajectory PerFrameTrajectory(const RunOutput& out) {
+  std::vector<const system::FrameRecord*> by_index(static_cast<std::size_t>(out.frames_total));
+  for (const system::FrameRecord& f : out.frames) {
+    const int i = f.track.frame_index;
+    if (i >= 0 && i < out.frames_total) by_index[static_cast<std::size_t>(i)] = &f;
+  }
+  const auto first = std::find_if(by_index.begin(), by_index.end(),
+                                  [](const system::FrameRecord* f) { return f && f->has_pose(); });
+  if (first == by_index.end()) return {};
+  io::Trajectory t;
+  const system::FrameRecord* last = *first;
+  for (const system::FrameRecord* f : by_index) {
+    if (f && f->has_pose()) last = f;
+    // A dropped frame has no record, hence no time: 1 ns after the previous one.
+    const int64_t t_ns = f ? f->track.t_ns : (t.empty() ? last->track.t_ns : t.back().t_ns + 1);
+    t.push_back({t_ns, last->T_world_cam});
+  }
+  return t;
+}
+
 namespace {
 
 nlohmann::ordered_json SummaryJson(const std::vector<double>& values) {
@@ -393,7 +413,7 @@ void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir) {
   std::filesystem::create_directories(dir);
   const io::Trajectory trajectory = TrackedTrajectory(out);
   io::WriteTrajectoryTum(trajectory, dir / "trajectory.tum");
-  io::WriteTrajectoryKitti(trajectory, dir / "trajectory.kitti");
+  io::WriteTrajectoryKitti(PerFrameTrajectory(out), dir / "trajectory.kitti");
   io::Trajectory keyframes;
   for (const map::Keyframe& kf : out.keyframes) keyframes.push_back({kf.t_ns, kf.T_world_cam});
   io::WriteTrajectoryTum(keyframes, dir / "keyframes.tum");

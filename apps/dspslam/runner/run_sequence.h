@@ -86,10 +86,16 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
 
 /// The trajectory of the tracked frames (T_world_cam), in frame order.
 io::Trajectory TrackedTrajectory(const RunOutput& out);
+/// One pose per input frame 0 .. frames_total − 1 (trajectory.kitti, whose line i is frame i):
+/// the tracked pose, or for a frame without one (not initialised, lost, dropped in realtime
+/// mode) the pose of the nearest earlier frame with one (before the first: the first). A
+/// dropped frame, which has no time of its own, takes 1 ns after the previous one (the KITTI
+/// file has no times). Empty when no frame was tracked.
+io::Trajectory PerFrameTrajectory(const RunOutput& out);
 
-/// Writes trajectory.tum, trajectory.kitti (tracked frames), keyframes.tum, map_points.ply,
-/// map.glb (objects placed, trajectory, points), stats.json and, with objects, objects.json and
-/// meshes/<id>.ply into `dir` (created). Each file is written atomically.
+/// Writes trajectory.tum (tracked frames), trajectory.kitti (every input frame), keyframes.tum,
+/// map_points.ply, map.glb (objects placed, trajectory, points), stats.json and, with objects,
+/// objects.json and meshes/<id>.ply into `dir` (created). Each file is written atomically.
 void WriteRunOutputs(const RunOutput& out, const std::filesystem::path& dir);
 
 }  // namespace dspslam::runner

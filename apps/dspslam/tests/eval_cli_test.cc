@@ -161,6 +161,51 @@ TEST_F(EvalCli, ShortPathHasNoDriftAndKittiFilesMatchByIndex) {
   EXPECT_TRUE(j["kitti_drift"]["t_rel_percent"].is_null());
   EXPECT_THAT(r.out, HasSubstr("KITTI drift   n/a (path "));
   EXPECT_THAT(r.out, HasSubstr(" m < 100 m)"));
+
+  // One line short: pairing line by line would compare different frames, so it is refused.
+  io::Trajectory shorter(est.begin(), est.end() - 1);
+  io::WriteTrajectoryKitti(shorter, dir_ / "short.txt");
+  const RunResult bad = Run("eval traj --gt " + Quote((dir_ / "gt.txt").string()) + " --est " +
+                            Quote((dir_ / "short.txt").string()));
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("59 estimated poses against 60 ground-truth poses"));
+}
+
+// A drive localised in a saved map is measured in the map's frame: the alignment fitted to the
+// mapping run is applied, so an offset of the localised drive from the map counts.
+TEST_F(EvalCli, AlignLikeAppliesTheAlignmentOfAnotherPair) {
+  io::Trajectory gt1 = eval::testdata::MakeSmoothPath(60);
+  const geometry::SE3 T_map_gt(geometry::ExpSO3(geometry::Vec3(0.1, -0.2, 0.3)),
+                               geometry::Vec3(4, 5, 6));
+  io::Trajectory map_run = gt1, gt2 = gt1, loc = gt1;
+  for (auto& p : map_run) p.T_world_body = T_map_gt * p.T_world_body;
+  // The second drive: 2 m to the side of the first; localised 0.5 m off along x of the world.
+  const geometry::SE3 side(geometry::Mat3::Identity(), geometry::Vec3(0, 2, 0));
+  const geometry::SE3 off(geometry::Mat3::Identity(), geometry::Vec3(0.5, 0, 0));
+  for (std::size_t k = 0; k < gt2.size(); ++k) {
+    gt2[k].T_world_body = side * gt1[k].T_world_body;
+    loc[k].T_world_body = T_map_gt * off * gt2[k].T_world_body;
+  }
+  for (const auto& [name, t] : {std::pair{"gt1.tum", &gt1}, std::pair{"map.tum", &map_run},
+                                std::pair{"gt2.tum", &gt2}, std::pair{"loc.tum", &loc}}) {
+    io::WriteTrajectoryTum(*t, dir_ / name);
+  }
+  const auto file = [&](const char* name) { return Quote((dir_ / name).string()); };
+  const fs::path json_path = dir_ / "loc.json";
+  RunResult r =
+      Run("eval traj --gt " + file("gt2.tum") + " --est " + file("loc.tum") + " --align-like " +
+          file("map.tum") + " " + file("gt1.tum") + " --json " + Quote(json_path.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json j = ReadJson(json_path);
+  EXPECT_TRUE(j["alignment"]["given"].get<bool>());
+  EXPECT_NEAR(j["ate"]["translation_m"]["rmse"].get<double>(), 0.5, 1e-6);
+  // Aligned to itself the offset would vanish.
+  r = Run("eval traj --gt " + file("gt2.tum") + " --est " + file("loc.tum") + " --json " +
+          Quote(json_path.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = ReadJson(json_path);
+  EXPECT_FALSE(j["alignment"]["given"].get<bool>());
+  EXPECT_LT(j["ate"]["translation_m"]["rmse"].get<double>(), 1e-6);
 }
 
 TEST_F(EvalCli, GarbledOrTruncatedFilesExitWithCode2AndNameFileAndLine) {
@@ -217,9 +262,12 @@ TEST_F(EvalCli, HelpDescribesTheCommand) {
                              "--json", "ATE", "RPE", "KITTI"}) {
     EXPECT_THAT(r.out, HasSubstr(option));
   }
+  // Usage errors are exit code 2 as well, with CLI11's message.
   r = Run("eval traj --gt a --est b --align affine");
-  EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.exit_code, 2);  // a command-line error, reported by CLI11
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--align"));
+  r = Run("eval traj --no-such-option");
+  EXPECT_EQ(r.exit_code, 2);
 }
 
 }  // namespace

@@ -501,6 +501,37 @@ TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
 }
 
 // The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~5 m forward.
+// trajectory.kitti has no times, so line i must be input frame i: frames without a pose repeat
+// the last pose before them (the first pose before any), a dropped frame included.
+TEST(RunOutputs, KittiTrajectoryHasOneLinePerInputFrame) {
+  runner::RunOutput out;
+  out.frames_total = 6;
+  const auto record = [](int index, tracking::TrackingState state, double x) {
+    system::FrameRecord f;
+    f.track.frame_index = index;
+    f.track.t_ns = int64_t{index} * 100'000'000;
+    f.track.state = state;
+    f.T_world_cam = geometry::SE3(geometry::Mat3::Identity(), geometry::Vec3(x, 0, 0));
+    return f;
+  };
+  using tracking::TrackingState;
+  out.frames = {record(0, TrackingState::kNotInitialised, 99), record(1, TrackingState::kOk, 1),
+                record(2, TrackingState::kLost, 99), record(3, TrackingState::kNewSegment, 3),
+                record(5, TrackingState::kOk, 5)};  // frame 4 dropped (realtime mode)
+  const io::Trajectory t = runner::PerFrameTrajectory(out);
+  ASSERT_EQ(t.size(), 6u);
+  const std::vector<double> expected_x = {1, 1, 1, 3, 3, 5};
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    EXPECT_EQ(t[i].T_world_body.translation().x(), expected_x[i]) << "line " << i;
+    if (i > 0) {
+      EXPECT_GT(t[i].t_ns, t[i - 1].t_ns);
+    }
+  }
+  EXPECT_EQ(runner::TrackedTrajectory(out).size(), 3u);  // trajectory.tum: tracked frames only
+  out.frames = {record(0, TrackingState::kNotInitialised, 0)};
+  EXPECT_TRUE(runner::PerFrameTrajectory(out).empty());  // nothing tracked: nothing to write
+}
+
 TEST(RunSequence, KittiRawMatchesLidarOdometry) {
   DSPSLAM_SHARED_DATA_OR_SKIP(root, "kitti_raw_0052_78");
   std::unique_ptr<io::Sequence> seq = io::OpenKittiRaw(root);
