@@ -61,3 +61,9 @@ target_link_libraries(render_detections PRIVATE dspslam_detect dspslam_io opencv
 add_executable(bench_objects bench_objects.cc)
 target_link_libraries(bench_objects PRIVATE dspslam_runner)
 target_compile_definitions(bench_objects PRIVATE DSPSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The KITTI clip's ego motion from the LiDAR alone, on all points and on the static structure
+# only (a plain program; issue 17); see README.md.
+add_executable(kitti_static_odometry kitti_static_odometry.cc)
+target_link_libraries(kitti_static_odometry PRIVATE dspslam_eval dspslam_detect dspslam_io
+  dspslam_camera opencv_imgproc)

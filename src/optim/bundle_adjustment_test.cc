@@ -182,16 +182,22 @@ TEST_P(BundleAdjustmentTest, ReachesTheNoiseFloorFromAPerturbedStart) {
 
 INSTANTIATE_TEST_SUITE_P(Cameras, BundleAdjustmentTest, ::testing::Values("pinhole", "fisheye"));
 
-// The local mapper integrates finished reconstructions through the iteration hook; it runs
-// once per solver iteration of both passes and leaves the solution as it is without it.
-TEST(BundleAdjustment, IterationHookRunsEachIterationAndChangesNothing) {
-  const auto camera = camera::MakeCamera(camera::test::DistortedPinholeOptions());
-  Window w = MakeWindow(*camera, 5, 200, 0.05, 7);
+// Five keyframes seeing 200 points, the first fixed, the others 0.2 m / 1° off.
+Window PerturbedWindow(const camera::CameraModel& camera) {
+  Window w = MakeWindow(camera, 5, 200, 0.05, 7);
   w.problem.keyframes[0].fixed = true;
   Rng rng(3);
   for (size_t k = 1; k < w.problem.keyframes.size(); ++k) {
     w.problem.keyframes[k].T_cam_world = test::Perturb(w.T_true[k], 0.2, 1 * kDeg, &rng);
   }
+  return w;
+}
+
+// The local mapper integrates finished reconstructions through the iteration hook; it runs
+// once per solver iteration of both passes and leaves the solution as it is without it.
+TEST(BundleAdjustment, IterationHookRunsEachIterationAndChangesNothing) {
+  const auto camera = camera::MakeCamera(camera::test::DistortedPinholeOptions());
+  const Window w = PerturbedWindow(*camera);
   BaProblem plain = w.problem, hooked = w.problem;
   BaOptions options;
   options.iterations = 4;
@@ -214,12 +220,7 @@ TEST(BundleAdjustment, IterationHookRunsEachIterationAndChangesNothing) {
 // The global BA is aborted by a newer loop through the hook: the problem keeps its input.
 TEST(BundleAdjustment, HookReturningFalseAbortsAndKeepsTheInput) {
   const auto camera = camera::MakeCamera(camera::test::DistortedPinholeOptions());
-  Window w = MakeWindow(*camera, 5, 200, 0.05, 7);
-  w.problem.keyframes[0].fixed = true;
-  Rng rng(3);
-  for (size_t k = 1; k < w.problem.keyframes.size(); ++k) {
-    w.problem.keyframes[k].T_cam_world = test::Perturb(w.T_true[k], 0.2, 1 * kDeg, &rng);
-  }
+  const Window w = PerturbedWindow(*camera);
   BaProblem p = w.problem;
   int calls = 0;
   const BaResult r = SolveBundleAdjustment(*camera, &p, {}, [&calls] { return ++calls < 2; });

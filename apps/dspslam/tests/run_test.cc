@@ -500,7 +500,6 @@ TEST(LoadMovableMask, UnionOfMovableClassesAndClearErrors) {
   EXPECT_THROW(runner::LoadMovableMask(dir / "bad.json", classes, 60, 40), core::InputError);
 }
 
-// The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~5 m forward.
 // trajectory.kitti has no times, so line i must be input frame i: frames without a pose repeat
 // the last pose before them (the first pose before any), a dropped frame included.
 TEST(RunOutputs, KittiTrajectoryHasOneLinePerInputFrame) {
@@ -532,6 +531,7 @@ TEST(RunOutputs, KittiTrajectoryHasOneLinePerInputFrame) {
   EXPECT_TRUE(runner::PerFrameTrajectory(out).empty());  // nothing tracked: nothing to write
 }
 
+// The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~5 m forward.
 TEST(RunSequence, KittiRawMatchesLidarOdometry) {
   DSPSLAM_SHARED_DATA_OR_SKIP(root, "kitti_raw_0052_78");
   std::unique_ptr<io::Sequence> seq = io::OpenKittiRaw(root);
