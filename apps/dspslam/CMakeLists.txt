@@ -37,6 +37,8 @@ endfunction()
 if(DSPSLAM_BUILD_TESTS)
   # `dspslam eval traj` end to end on tests/data.
   dspslam_app_test(dspslam_cli_eval_test tests/eval_cli_test.cc CLI LIBS dspslam_eval)
+  # `dspslam run` as a user meets it: exit codes, whole results, signals.
+  dspslam_app_test(dspslam_cli_run_test tests/run_cli_test.cc CLI)
   # End-to-end SLAM runs (simulated tiny preset; KITTI raw frames when ../shared/data exists).
   dspslam_app_test(dspslam_run_test tests/run_test.cc
                    LIBS dspslam_runner dspslam_sim dspslam_eval)

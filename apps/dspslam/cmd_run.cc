@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -12,11 +14,17 @@
 
 #include "commands.h"
 #include "core/error.h"
+#include "core/files.h"
 #include "progress.h"
 #include "runner/run_sequence.h"
 
 namespace dspslam::cli {
 namespace {
+
+// The signal that asked the run to stop (0: none). A signal handler may only store to a
+// lock-free atomic; the runner polls it before each event.
+std::atomic<int> g_stop_signal{0};
+void RequestStop(int signal) { g_stop_signal.store(signal); }
 
 struct RunArgs {
   std::string sequence, kitti_raw, kitti_odometry, settings, out, mode = "offline";
@@ -247,8 +255,18 @@ void Run(const RunArgs& args) {
   spdlog::info("{}: {} frames, {} scans, mode {}", sequence->info().name,
                sequence->info().num_frames(), sequence->info().num_scans(),
                system::ToString(options.system.mode));
+  // Checked now, not after the run: the folder must be writable; the results go to OUT.partial
+  // and replace OUT as a whole at the end, so a failed or killed run leaves the old result.
+  core::ResultFolder result(args.out);
+  // SIGINT / SIGTERM: stop feeding, finish the frames fed, write them marked incomplete.
+  struct sigaction action {};
+  action.sa_handler = RequestStop;
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+  options.stop_requested = [] { return g_stop_signal.load() != 0; };
   const runner::RunOutput out = runner::RunSequence(*sequence, settings, options);
-  runner::WriteRunOutputs(out, args.out);
+  runner::WriteRunOutputs(out, result.path());
+  result.Commit();
   const system::SystemStats& s = out.stats;
   std::printf("tracked %d of %d frames (%d dropped, %d lost, %d not initialised), %d segment(s)\n",
               s.frames_tracked, out.frames_total, s.frames_dropped, s.frames_lost,
@@ -261,6 +279,14 @@ void Run(const RunArgs& args) {
       "%s/{trajectory.tum,trajectory.kitti,keyframes.tum,map_points.ply,map.glb,stats.json%s}\n",
       args.out.c_str(), out.objects.empty() ? "" : ",objects.json,meshes/");
   if (!args.save_map.empty()) std::printf("saved the map to %s\n", args.save_map.c_str());
+  if (out.interrupted) {
+    const int signal = g_stop_signal.load();
+    throw Interrupted(
+        fmt::format("interrupted by {} after {} frames: {} holds those "
+                    "(stats.json \"complete\": false)",
+                    signal == SIGTERM ? "SIGTERM" : "SIGINT", out.frames_total, args.out),
+        128 + signal);
+  }
   if (s.frames_tracked == 0 && out.frames_total > 0) {
     // The outputs are written (for a look at stats.json), but a run that tracked nothing failed.
     const io::SequenceInfo& info = sequence->info();

@@ -2,7 +2,17 @@
 // Each subcommand family registers itself on the root app; main() wires them up.
 #include <CLI/CLI.hpp>
 
+#include <stdexcept>
+#include <string>
+
 namespace dspslam::cli {
+
+/// A command stopped by a signal after writing what it had: main() prints the message and exits
+/// with `exit_code` (128 + the signal, as a shell reports it).
+struct Interrupted : std::runtime_error {
+  Interrupted(const std::string& what, int code) : std::runtime_error(what), exit_code(code) {}
+  int exit_code;
+};
 
 /// `dspslam eval traj ...` (and later `eval objects`).
 void AddEvalCommands(CLI::App& app);

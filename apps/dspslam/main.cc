@@ -36,6 +36,9 @@ int main(int argc, char** argv) {
     // CLI11 prints the help, the version or the error; every usage error is exit code 2 (its
     // own codes, 101-120, are not what a shell script or the README expect).
     return app.exit(e) == 0 ? 0 : 2;
+  } catch (const dspslam::cli::Interrupted& e) {
+    std::cerr << e.what() << "\n";
+    return e.exit_code;
   } catch (const dspslam::core::InputError& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 2;

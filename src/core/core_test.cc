@@ -54,6 +54,60 @@ TEST(WriteFileAtomically, FailureLeavesPreviousContentAndNoTemporary) {
   EXPECT_FALSE(std::filesystem::exists(path.string() + ".partial"));
 }
 
+std::string Slurp(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A new result replaces the old one as a whole: no file of the old run is left.
+TEST(ResultFolder, CommitReplacesThePreviousResultWhole) {
+  testing::TempDir dir;
+  const auto out = dir / "run";
+  WriteFileAtomically(out / "old_only.txt", [](std::ostream& o) { o << "old"; });
+  WriteFileAtomically(out / "both.txt", [](std::ostream& o) { o << "old"; });
+  {
+    ResultFolder result(out);
+    EXPECT_EQ(result.path(), dir / "run.partial");
+    WriteFileAtomically(result.path() / "both.txt", [](std::ostream& o) { o << "new"; });
+    EXPECT_EQ(Slurp(out / "both.txt"), "old");  // untouched until the commit
+    result.Commit();
+  }
+  EXPECT_EQ(Slurp(out / "both.txt"), "new");
+  EXPECT_FALSE(std::filesystem::exists(out / "old_only.txt"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "run.partial"));
+  // Into a folder that did not exist, with a trailing slash.
+  ResultFolder fresh((dir / "fresh").string() + "/");
+  WriteFileAtomically(fresh.path() / "a.txt", [](std::ostream& o) { o << "a"; });
+  fresh.Commit();
+  EXPECT_EQ(Slurp(dir / "fresh" / "a.txt"), "a");
+}
+
+// A run that fails (or is killed: its stale partial folder) leaves the previous result.
+TEST(ResultFolder, FailureLeavesThePreviousResultAndBadFoldersFailAtOnce) {
+  testing::TempDir dir;
+  const auto out = dir / "run";
+  WriteFileAtomically(out / "result.txt", [](std::ostream& o) { o << "old"; });
+  WriteFileAtomically(dir / "run.partial" / "stale.txt", [](std::ostream& o) { o << "killed"; });
+  {
+    ResultFolder result(out);
+    EXPECT_FALSE(std::filesystem::exists(result.path() / "stale.txt"));
+    WriteFileAtomically(result.path() / "result.txt", [](std::ostream& o) { o << "half"; });
+  }  // no Commit: an exception ended the run
+  EXPECT_EQ(Slurp(out / "result.txt"), "old");
+  EXPECT_FALSE(std::filesystem::exists(dir / "run.partial"));
+
+  WriteFileAtomically(dir / "file", [](std::ostream& o) { o << "x"; });
+  try {
+    ResultFolder bad(dir / "file");
+    FAIL() << "a file accepted as the result folder";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("is a file"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ResultFolder(dir / "file" / "under"), InputError);
+}
+
 TEST(ThrowInputError, NamesWhereAndWhat) {
   try {
     ThrowInputError("calib.txt:3", "expected 12 numbers");

@@ -15,6 +15,31 @@ namespace dspslam::core {
 void WriteFileAtomically(const std::filesystem::path& path,
                          const std::function<void(std::ostream&)>& write);
 
+/// A result folder that appears whole or not at all (`dspslam run --out DIR`): the results are
+/// written into DIR.partial, and Commit() puts that folder in DIR's place with one atomic
+/// exchange (renameat2 RENAME_EXCHANGE), then removes the previous result. Killed at any point
+/// (kill -9 included), DIR holds either the previous result, untouched, or the new one, never a
+/// mix; a stale DIR.partial of a killed run is removed by the next one. Destroyed without
+/// Commit() (an exception), the partial folder is removed and DIR is untouched.
+class ResultFolder {
+ public:
+  /// Checks now, before any work, that DIR can be written: InputError naming DIR when it is a
+  /// file, lies under one, or its parent cannot be written.
+  explicit ResultFolder(std::filesystem::path dir);
+  ~ResultFolder();
+  ResultFolder(const ResultFolder&) = delete;
+  ResultFolder& operator=(const ResultFolder&) = delete;
+
+  /// Where to write: DIR.partial.
+  const std::filesystem::path& path() const { return partial_; }
+  /// DIR.partial becomes DIR (the previous DIR is removed). InputError when that fails.
+  void Commit();
+
+ private:
+  std::filesystem::path dir_, partial_;
+  bool committed_ = false;
+};
+
 /// The whole content of a file. Throws InputError naming the file when it is missing, a folder,
 /// or cannot be read.
 std::string ReadFileToString(const std::filesystem::path& path);

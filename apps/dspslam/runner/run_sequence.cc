@@ -140,6 +140,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     size_t bytes = 0;
     core::Timer timer;
     while (std::optional<io::SensorEvent> event = sequence.Next()) {
+      if (options.stop_requested && options.stop_requested()) break;  // fed nothing yet
       if (const auto* frame = std::get_if<io::CameraFrame>(&*event)) {
         if (frames == total) break;
         ++frames;
@@ -205,6 +206,10 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     }
   };
   while (fed < total) {
+    if (options.stop_requested && options.stop_requested()) {
+      out.interrupted = true;
+      break;
+    }
     std::optional<io::SensorEvent> event = next_event();
     if (!event) break;
     if (auto* scan = std::get_if<lidar::LidarScan>(&*event)) {
@@ -226,7 +231,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
     pending = std::move(std::get<io::CameraFrame>(*event));
     wait_until(pending->t_ns);
   }
-  if (pending && fed < total) hand_over_frame();
+  if (pending && fed < total && !out.interrupted) hand_over_frame();
   sys.Stop();
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   if (options.progress) options.progress(sys.frames_done(), total, out.wall_s);
@@ -306,6 +311,7 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
   const system::SystemStats& s = out.stats;
   ordered_json j;
   j["mode"] = out.mode;
+  j["complete"] = !out.interrupted;  // false: stopped by SIGINT / SIGTERM, the frames it had
   j["frames"] = {{"fed", out.frames_total},
                  {"dropped", s.frames_dropped},
                  {"tracked", s.frames_tracked},

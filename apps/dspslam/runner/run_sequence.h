@@ -53,6 +53,9 @@ struct RunOptions {
   std::filesystem::path save_map;
   /// Called about every 10 frames and at the end with (frames done, frames total).
   std::function<void(int, int, double)> progress;
+  /// Polled before each event is fed: true ends the feeding there, and the run finishes the
+  /// frames it has as if the sequence had ended (RunOutput::interrupted; SIGINT / SIGTERM).
+  std::function<bool()> stop_requested;
 };
 
 struct RunOutput {
@@ -67,6 +70,7 @@ struct RunOutput {
   std::vector<loop::GlobalBaStats> global_bas;  ///< the global BAs after them, in order
   double wall_s = 0;                            ///< from the first event to the end of Stop()
   int frames_total = 0;                         ///< camera frames fed (including dropped ones)
+  bool interrupted = false;  ///< stop_requested ended it before the sequence's end
   std::string mode;
 };
 

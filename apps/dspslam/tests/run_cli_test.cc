@@ -1,0 +1,127 @@
+// `dspslam run` end to end as a user meets it (issue 18, issue 21): exit codes, results that
+// appear whole or not at all, and a clean stop on SIGINT / SIGTERM.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+#include "testing/test_support.h"
+
+namespace dspslam {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+std::string Quote(const std::string& s) { return "'" + s + "'"; }
+
+std::string ReadText(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int Lines(const fs::path& path) {
+  std::ifstream in(path);
+  int n = 0;
+  for (std::string line; std::getline(in, line);) n += !line.empty() && line[0] != '#';
+  return n;
+}
+
+// The tiny preset, 2 s at 25 Hz (50 frames), made once for the file (the folder lives until
+// the program exits).
+const fs::path& Sequence() {
+  static const testing::TempDir dir;
+  static const fs::path seq = [] {
+    const fs::path path = dir / "seq";
+    const std::string command = Quote(DSPSLAM_CLI_PATH) + " sim --preset tiny --seed 7 --out " +
+                                Quote(path.string()) + " --quiet >/dev/null";
+    EXPECT_EQ(std::system(command.c_str()), 0) << command;
+    return path;
+  }();
+  return seq;
+}
+
+class RunCli : public ::testing::Test {
+ protected:
+  // Runs `dspslam ARGS` (with `prefix`, e.g. a `timeout` that signals it); the exit code as a
+  // shell reports it (128 + signal when killed).
+  int Run(const std::string& args, const std::string& prefix = "") {
+    const std::string command = prefix + Quote(DSPSLAM_CLI_PATH) + " " + args + " >" +
+                                Quote((dir_ / "out.txt").string()) + " 2>" +
+                                Quote((dir_ / "err.txt").string());
+    const int status = std::system(command.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  std::string Err() const { return ReadText(dir_ / "err.txt"); }
+
+  testing::TempDir dir_;
+};
+
+TEST_F(RunCli, UsageAndOutputFolderErrorsExit2BeforeTheRun) {
+  EXPECT_EQ(Run("run --no-such-flag"), 2);
+  EXPECT_EQ(Run("run --sequence " + Quote(Sequence().string())), 2);  // no --out
+  EXPECT_THAT(Err(), HasSubstr("--out"));
+  std::ofstream(dir_ / "a_file") << "x";
+  EXPECT_EQ(Run("run --sequence " + Quote(Sequence().string()) + " --out " +
+                Quote((dir_ / "a_file").string())),
+            2);
+  EXPECT_THAT(Err(), HasSubstr("is a file"));
+  EXPECT_EQ(Lines(dir_ / "out.txt"), 0);  // refused before tracking anything
+}
+
+TEST_F(RunCli, KittiTrajectoryHasALinePerInputFrameAndANewRunLeavesNoOldFile) {
+  const fs::path out = dir_ / "run";
+  fs::create_directories(out);
+  std::ofstream(out / "objects.json") << "{}";  // from an earlier run with --objects
+  ASSERT_EQ(Run("run --sequence " + Quote(Sequence().string()) + " --out " + Quote(out.string()) +
+                " --quiet"),
+            0)
+      << Err();
+  const nlohmann::json stats = nlohmann::json::parse(ReadText(out / "stats.json"));
+  EXPECT_TRUE(stats["complete"].get<bool>());
+  const int fed = stats["frames"]["fed"].get<int>();
+  EXPECT_EQ(Lines(out / "trajectory.kitti"), fed);
+  EXPECT_EQ(Lines(out / "trajectory.tum"), stats["frames"]["tracked"].get<int>());
+  EXPECT_FALSE(fs::exists(out / "objects.json"));
+  EXPECT_FALSE(fs::exists(dir_ / "run.partial"));
+}
+
+// SIGINT and SIGTERM stop the feeding; what was fed is written, marked incomplete. kill -9
+// mid-run leaves the previous result as it was.
+TEST_F(RunCli, SignalsStopCleanlyAndKillLeavesThePreviousResult) {
+  const fs::path out = dir_ / "run";
+  const std::string run = "run --sequence " + Quote(Sequence().string()) + " --out " +
+                          Quote(out.string()) + " --quiet --mode realtime --speed 0.25";
+  // Realtime at a quarter speed: the 2 s sequence takes 8 s, the signal comes after 4.
+  EXPECT_EQ(Run(run, "timeout --preserve-status -s INT 4 "), 130) << Err();
+  EXPECT_THAT(Err(), HasSubstr("interrupted by SIGINT"));
+  nlohmann::json stats = nlohmann::json::parse(ReadText(out / "stats.json"));
+  EXPECT_FALSE(stats["complete"].get<bool>());
+  const int fed = stats["frames"]["fed"].get<int>();
+  EXPECT_GT(fed, 0);
+  EXPECT_LT(fed, 50);
+  EXPECT_EQ(Lines(out / "trajectory.kitti"), fed);
+
+  EXPECT_EQ(Run(run, "timeout --preserve-status -s TERM 4 "), 143) << Err();
+  const std::string previous = ReadText(out / "stats.json");
+  EXPECT_FALSE(nlohmann::json::parse(previous)["complete"].get<bool>());
+
+  EXPECT_EQ(Run(run, "timeout -s KILL 3 "), 137);
+  EXPECT_EQ(ReadText(out / "stats.json"), previous);  // the previous result, untouched
+  EXPECT_TRUE(fs::exists(dir_ / "run.partial"));      // the killed run's, removed next time
+  ASSERT_EQ(Run("run --sequence " + Quote(Sequence().string()) + " --out " + Quote(out.string()) +
+                " --quiet"),
+            0);
+  EXPECT_FALSE(fs::exists(dir_ / "run.partial"));
+}
+
+}  // namespace
+}  // namespace dspslam
