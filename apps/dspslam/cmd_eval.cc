@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "core/error.h"
 #include "eval/object_metrics.h"
@@ -198,20 +199,20 @@ void AddEvalObjectsCommand(CLI::App* eval) {
   objects
       ->add_option("--min-keyframes", args->min_keyframes,
                    "keyframes that must see a ground-truth object for it to count")
-      ->check(CLI::PositiveNumber)
+      ->check(Positive())
       ->capture_default_str()
       ->type_name("N");
   objects
       ->add_option("--min-pixels", args->min_pixels,
                    "mask pixels an object needs in a keyframe to be seen there")
-      ->check(CLI::PositiveNumber)
+      ->check(Positive())
       ->capture_default_str()
       ->type_name("N");
   objects
       ->add_option("--max-dt", args->max_dt_s,
                    "time tolerance pairing estimated and ground-truth camera poses, and "
                    "keyframes with camera frames, s")
-      ->check(CLI::NonNegativeNumber)
+      ->check(NonNegative())
       ->capture_default_str()
       ->type_name("SECONDS");
   objects
@@ -294,18 +295,18 @@ void AddEvalCommands(CLI::App& app) {
   traj->add_option("--max-dt", args->max_dt_s,
                    "timestamp association: largest time difference in seconds between paired "
                    "poses (each estimate takes the nearest ground-truth pose, one-to-one)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(NonNegative())
       ->capture_default_str()
       ->type_name("SECONDS");
   traj->add_option("--rpe-delta", args->rpe_delta,
                    "RPE step in associated frames (pose k against pose k + N)")
-      ->check(CLI::PositiveNumber)
+      ->check(Positive())
       ->capture_default_str()
       ->type_name("N");
   traj->add_option("--rpe-delta-m", args->rpe_delta_m,
                    "RPE step as ground-truth path distance in metres (overrides --rpe-delta when "
                    "> 0)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(NonNegative())
       ->type_name("METRES");
   traj->add_option("--json", args->json, "also write all numbers as JSON to this file")
       ->type_name("FILE");

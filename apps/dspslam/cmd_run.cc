@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "core/error.h"
 #include "core/files.h"
@@ -88,6 +89,10 @@ void Run(const RunArgs& args) {
   }
   so.kitti_camera = args.camera;
   std::unique_ptr<io::Sequence> sequence = io::OpenSequence(root, so);
+  if (args.camera >= 0 && sequence->info().format == io::SequenceFormat::kGeneric) {
+    core::ThrowInputError("--camera", "selects a KITTI camera; " + root +
+                                          " is a generic sequence, which has one camera");
+  }
   std::vector<std::pair<std::string, std::string>> overrides;
   for (const std::string& kv : args.set) {
     const auto eq = kv.find('=');
@@ -314,7 +319,10 @@ void AddRunCommand(CLI::App& app) {
                     "it or in it)");
   input->add_option("--kitti-odometry", args->kitti_odometry,
                     "KITTI odometry sequence folder (image_N, velodyne, calib.txt, times.txt)");
-  cmd->add_option("--camera", args->camera, "KITTI camera index (default: raw 2, odometry 0)");
+  cmd->add_option("--camera", args->camera,
+                  "KITTI camera index 0-3, with --kitti-raw / --kitti-odometry (default: raw 2, "
+                  "odometry 0)")
+      ->check(CLI::Range(0, 3));
   cmd->add_option("--settings", args->settings,
                   "ORB-SLAM3 v1.0 settings file (replaces the sequence's calibration)");
   cmd->add_option("--set", args->set,
@@ -330,8 +338,11 @@ void AddRunCommand(CLI::App& app) {
                   "(frames at the sensor rate, dropped when tracking is late)")
       ->capture_default_str();
   cmd->add_flag("--sync", args->sync, "run every stage inline in one thread (deterministic)");
-  cmd->add_option("--max-frames", args->max_frames, "stop after this many frames");
-  cmd->add_option("--speed", args->speed, "realtime playback speed factor")->capture_default_str();
+  cmd->add_option("--max-frames", args->max_frames, "stop after this many frames")
+      ->check(Positive());
+  cmd->add_option("--speed", args->speed, "realtime playback speed factor (> 0)")
+      ->capture_default_str()
+      ->check(Positive());
   cmd->add_flag("--preload", args->preload,
                 "decode every image before playback starts, as a camera driver delivers decoded "
                 "frames (realtime: the image decoder then does not compete for the cores; "
@@ -375,7 +386,8 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--workers", args->workers,
                   "reconstruction workers (0: synchronous reconstruction in the mapper)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(0, 64));
   cmd->add_option("--worker-nice", args->worker_nice,
                   "niceness added to the reconstruction workers (0-19), so that they use the "
                   "cores tracking and mapping leave idle")

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "core/error.h"
 #include "core/files.h"
@@ -248,7 +249,7 @@ void AddCommonOptions(CLI::App* cmd, ShapeArgs* a) {
   cmd->add_option("--json", a->json, "also write the numbers as JSON to this file")
       ->type_name("FILE");
   cmd->add_option("--perturb-m", a->perturb_m, "single view: box centre offset (m)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(NonNegative())
       ->capture_default_str();
   cmd->add_option("--perturb-yaw-deg", a->perturb_yaw_deg, "single view: box yaw offset (deg)")
       ->capture_default_str();
@@ -260,7 +261,7 @@ void AddCommonOptions(CLI::App* cmd, ShapeArgs* a) {
   cmd->add_option("--scene-seed", a->scene_seed,
                   "single view: seed of placement, perturbation and noise (default: --seed)");
   cmd->add_option("--noise-m", a->noise_m, "single view: LiDAR range noise std (m)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(NonNegative())
       ->capture_default_str();
   cmd->add_option("--beams", a->beams, "single view: LiDAR beams")
       ->check(CLI::Range(1, 256))

@@ -112,8 +112,10 @@ void AddSimCommand(CLI::App& app) {
   cmd->add_option("--seed", args->seed, "random seed (same seed, same bytes)")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "output folder (the generic sequence format)");
-  cmd->add_option("--duration", args->duration_s, "seconds of driving (0: the whole route)");
-  cmd->add_option("--threads", args->threads, "worker threads (0: all cores)");
+  cmd->add_option("--duration", args->duration_s, "seconds of driving (0: the whole route)")
+      ->check(CLI::Range(0.0, 3600.0));
+  cmd->add_option("--threads", args->threads, "worker threads (0: all cores)")
+      ->check(CLI::Range(0, 1024));
   cmd->add_flag("--overwrite", args->overwrite, "replace an existing output folder");
   cmd->add_flag("--no-lidar", args->no_lidar, "camera only");
   cmd->add_flag("--quiet", args->quiet, "no progress bar");

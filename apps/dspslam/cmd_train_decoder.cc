@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "core/error.h"
 #include "core/timing.h"
@@ -165,34 +166,37 @@ void AddTrainDecoderCommand(CLI::App& app) {
   cmd->add_option("--class", args->class_name, "class name stored in the file (default: family)");
   cmd->add_option("--shapes", args->shapes, "training shapes (family) / max meshes (0 = all)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(NonNegative());
   cmd->add_option("--seed", args->seed, "seed of samples, weights, codes and batches")
       ->capture_default_str();
   cmd->add_option("--first-seed", args->first_seed, "parameter seed of the first family shape")
       ->capture_default_str();
   cmd->add_option("--epochs", args->epochs, "passes over all samples")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--layers", args->layers, "hidden layers (default: shipped architecture)");
-  cmd->add_option("--width", args->width, "units per hidden layer");
-  cmd->add_option("--code-size", args->code_size, "shape code length");
+      ->check(Positive());
+  cmd->add_option("--layers", args->layers, "hidden layers (default: shipped architecture)")
+      ->check(Positive());
+  cmd->add_option("--width", args->width, "units per hidden layer")->check(Positive());
+  cmd->add_option("--code-size", args->code_size, "shape code length")->check(Positive());
   cmd->add_option("--reinject", args->reinject,
                   "hidden layers re-fed with [z, x] (default: layers / 2; 0 = none)")
       ->each([args](const std::string&) { args->reinject_set = true; });
   cmd->add_option("--samples-per-shape", args->samples, "SDF samples per shape")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(Positive());
   cmd->add_option("--batch-shapes", args->batch_shapes, "shapes per mini-batch")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(Positive());
   cmd->add_option("--batch-points", args->batch_points, "samples per shape per mini-batch")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  cmd->add_option("--lr-decoder", args->lr_decoder, "Adam step of the weights (default 1e-3)");
-  cmd->add_option("--lr-code", args->lr_code, "Adam step of the codes (default 3e-3)");
+      ->check(Positive());
+  cmd->add_option("--lr-decoder", args->lr_decoder, "Adam step of the weights (default 1e-3)")
+      ->check(Positive());
+  cmd->add_option("--lr-code", args->lr_code, "Adam step of the codes (default 3e-3)")
+      ->check(Positive());
   cmd->add_option("--threads", args->threads, "worker threads (the result does not depend on it)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(Positive());
   cmd->add_option("--heldout", args->heldout,
                   "then fit N held-out family shapes (seeds 1000000…) and print the Chamfer")
       ->capture_default_str();

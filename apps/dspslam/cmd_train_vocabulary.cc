@@ -13,6 +13,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "cli_checks.h"
 #include "commands.h"
 #include "core/error.h"
 #include "core/timing.h"
@@ -163,10 +164,10 @@ void AddTrainVocabularyCommand(CLI::App& app) {
   cmd->add_option("--max-images", args->max_images,
                   "use at most N images, evenly spaced over all of them (0 = all)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(NonNegative());
   cmd->add_option("--features", args->orb.num_features, "ORB features per image")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(Positive());
   cmd->callback([args] { RunTrainVocabulary(*args); });
 }
 

@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "testing/test_support.h"
 
@@ -75,6 +77,33 @@ TEST_F(RunCli, UsageAndOutputFolderErrorsExit2BeforeTheRun) {
             2);
   EXPECT_THAT(Err(), HasSubstr("is a file"));
   EXPECT_EQ(Lines(dir_ / "out.txt"), 0);  // refused before tracking anything
+}
+
+// Values out of range or out of place: exit 2 with the flag and what was expected, before any
+// work (issue 21's list).
+TEST_F(RunCli, OutOfRangeValuesAreRefusedWithTheFlagAndTheRange) {
+  const std::string seq =
+      " --sequence " + Quote(Sequence().string()) + " --out " + Quote((dir_ / "o").string());
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"run" + seq + " --max-frames -5", "--max-frames: must be > 0, got -5"},
+      {"run" + seq + " --max-frames 0", "--max-frames: must be > 0, got 0"},
+      {"run" + seq + " --speed 0", "--speed: must be > 0"},
+      {"run" + seq + " --camera -1", "--camera: Value -1 not in range 0 to 3"},
+      {"run" + seq + " --camera 2", "--camera: selects a KITTI camera"},
+      {"run" + seq + " --workers -1", "--workers"},
+      {"sim --preset tiny --duration -1 --out " + Quote((dir_ / "s").string()), "--duration"},
+      {"sim --preset tiny --threads -3 --out " + Quote((dir_ / "s").string()), "--threads"},
+      {"train-decoder --family car --width 0 --out " + Quote((dir_ / "d.dsdf").string()),
+       "--width: must be > 0, got 0"},
+      {"train-decoder --family car --lr-code -1 --out " + Quote((dir_ / "d.dsdf").string()),
+       "--lr-code: must be > 0"},
+  };
+  for (const auto& [args, message] : cases) {
+    EXPECT_EQ(Run(args), 2) << args;
+    EXPECT_THAT(Err(), HasSubstr(message)) << args;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "o"));
+  EXPECT_FALSE(fs::exists(dir_ / "s"));
 }
 
 TEST_F(RunCli, KittiTrajectoryHasALinePerInputFrameAndANewRunLeavesNoOldFile) {
