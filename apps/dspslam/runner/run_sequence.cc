@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <deque>
+#include <set>
 #include <thread>
 
 #include <spdlog/spdlog.h>
@@ -118,6 +119,18 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
                         : sequence.info().num_frames();
   RunOutput out;
   out.mode = system::ToString(so.mode);
+  // Detections of classes the settings do not know are ignored by the object layer: count them,
+  // so that a detector's "van" or "Car" is reported instead of silently missing from the map.
+  std::set<std::string> known;
+  if (so.objects) {
+    for (const objects::ClassOptions& c : so.objects->classes) known.insert(c.name);
+  }
+  auto count_unknown = [&](const auto& detections) {
+    if (!so.objects) return;
+    for (const auto& d : detections) {
+      if (!known.count(d.cls)) ++out.unknown_classes[d.cls];
+    }
+  };
   sequence.Rewind();
   const int64_t lidar_offset_ns =
       settings.lidar ? std::llround(settings.lidar->time_offset_s * 1e9) : 0;
@@ -184,6 +197,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
       const std::filesystem::path file = options.detections_dir / name;
       if (std::filesystem::exists(file)) {
         detections = io::ReadDetections2D(file, input.image.cols, input.image.rows);
+        count_unknown(detections);
       }
     } else {
       detections = segmented;
@@ -222,6 +236,7 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
         const std::filesystem::path file = options.detections_3d_dir / name;
         boxes = std::filesystem::exists(file) ? io::ReadDetections3D(file)
                                               : std::vector<detect::Detection3D>{};
+        count_unknown(*boxes);
       }
       sys.AddScan(std::move(*scan), std::move(boxes));
       continue;
@@ -245,6 +260,14 @@ RunOutput RunSequence(io::Sequence& sequence, const io::Settings& settings,
   out.object_stats = sys.ObjectStats();
   out.loops = sys.Loops();
   out.global_bas = sys.GlobalBas();
+  for (const auto& [cls, n] : out.unknown_classes) {
+    std::string names;
+    for (const std::string& k : known) names += (names.empty() ? "" : ", ") + k;
+    spdlog::warn(
+        "{} detections of class '{}' ignored: not a class of the settings ({}; "
+        "docs/objects.md says how to add one)",
+        n, cls, names);
+  }
   if (!options.save_map.empty()) io::WriteMapFile(options.save_map, sys.map().Contents());
   return out;
 }
@@ -312,6 +335,7 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
   ordered_json j;
   j["mode"] = out.mode;
   j["complete"] = !out.interrupted;  // false: stopped by SIGINT / SIGTERM, the frames it had
+  if (!out.unknown_classes.empty()) j["unknown_detection_classes"] = out.unknown_classes;
   j["frames"] = {{"fed", out.frames_total},
                  {"dropped", s.frames_dropped},
                  {"tracked", s.frames_tracked},

@@ -4,6 +4,7 @@
 // A library of the app so the end-to-end tests and benchmarks run exactly what the CLI runs.
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -71,6 +72,8 @@ struct RunOutput {
   double wall_s = 0;                            ///< from the first event to the end of Stop()
   int frames_total = 0;                         ///< camera frames fed (including dropped ones)
   bool interrupted = false;  ///< stop_requested ended it before the sequence's end
+  /// Detections (2D and 3D files) of classes the settings do not know, by class: ignored.
+  std::map<std::string, int> unknown_classes;
   std::string mode;
 };
 

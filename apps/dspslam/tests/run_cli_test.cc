@@ -123,6 +123,31 @@ TEST_F(RunCli, KittiTrajectoryHasALinePerInputFrameAndANewRunLeavesNoOldFile) {
   EXPECT_FALSE(fs::exists(dir_ / "run.partial"));
 }
 
+// A detector's class that the settings do not know is reported with its count, not dropped
+// without a word.
+TEST_F(RunCli, DetectionsOfUnknownClassesAreCountedAndReported) {
+  const fs::path dets = dir_ / "dets";
+  fs::create_directories(dets);
+  int renamed = 0;
+  for (const auto& entry : fs::directory_iterator(Sequence() / "detections" / "3d")) {
+    std::string text = ReadText(entry.path());
+    for (std::size_t at = 0; (at = text.find("\"class\":\"car\"", at)) != std::string::npos;) {
+      text.replace(at, 13, "\"class\":\"van\"");
+      ++renamed;
+    }
+    std::ofstream(dets / entry.path().filename()) << text;
+  }
+  ASSERT_GT(renamed, 0);
+  const fs::path out = dir_ / "run";
+  ASSERT_EQ(Run("run --sequence " + Quote(Sequence().string()) + " --out " + Quote(out.string()) +
+                " --quiet --objects --detections-3d " + Quote(dets.string())),
+            0)
+      << Err();
+  EXPECT_THAT(Err(), HasSubstr("detections of class 'van' ignored: not a class of the settings"));
+  const nlohmann::json stats = nlohmann::json::parse(ReadText(out / "stats.json"));
+  EXPECT_EQ(stats["unknown_detection_classes"]["van"].get<int>(), renamed);
+}
+
 // SIGINT and SIGTERM stop the feeding; what was fed is written, marked incomplete. kill -9
 // mid-run leaves the previous result as it was.
 TEST_F(RunCli, SignalsStopCleanlyAndKillLeavesThePreviousResult) {
