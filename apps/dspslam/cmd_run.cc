@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "camera/camera_model.h"
 #include "cli_checks.h"
 #include "commands.h"
 #include "core/error.h"
@@ -103,6 +104,14 @@ void Run(const RunArgs& args) {
   }
   const io::Settings settings =
       io::OverrideSettings(runner::ResolveSettings(*sequence, args.settings), overrides);
+  {
+    // A calibration that cannot serve its own image tracks nothing or tracks wrongly: refuse it.
+    const std::unique_ptr<camera::CameraModel> model = camera::MakeCamera(settings.camera);
+    if (std::optional<std::string> why = camera::CheckServesImage(*model)) {
+      core::ThrowInputError(args.settings.empty() ? root : args.settings,
+                            "camera calibration (Camera1.fx, fy, cx, cy, k1..k4): " + *why);
+    }
+  }
   // Tracking starts a map only from LiDAR depth (there is no monocular mode yet): refuse a
   // sequence without it before the run, not after tracking nothing.
   if (!settings.lidar) {

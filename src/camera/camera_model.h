@@ -6,6 +6,7 @@
 // Camera frame: x right, y down, z forward (DESIGN §5).
 #include <memory>
 #include <optional>
+#include <string>
 
 #include "camera/camera_options.h"
 #include "geometry/types.h"
@@ -61,5 +62,14 @@ class CameraModel {
 /// The model options.type names (Pinhole or KannalaBrandt8); throws std::invalid_argument when
 /// the options fail Check().
 std::unique_ptr<CameraModel> MakeCamera(const CameraOptions& options);
+
+/// Whether the model can serve its image: of a grid over the image (its border included) the
+/// centre and at least half the pixels must unproject (a fisheye's dark corners may not), every
+/// pixel that unprojects must project back to itself within 0.5 px, and the image must span a
+/// plausible field of view (at least kMinFieldOfViewDeg across). A calibration with
+/// absurd coefficients (k1 = 1e6, k4 = −1e12, fx = 1e300) or a distortion that folds back
+/// inside the image fails it. nullopt when it serves; else what is wrong, for the user.
+std::optional<std::string> CheckServesImage(const CameraModel& camera);
+inline constexpr double kMinFieldOfViewDeg = 3.0;  ///< below: no camera lens
 
 }  // namespace dspslam::camera

@@ -38,6 +38,28 @@ TEST(MakeCamera, ChecksTheOptions) {
 }
 
 // Pixel (i, j) covers [i − 0.5, i + 0.5): the image spans [−0.5, width − 0.5).
+// The calibrations of issue 21 that tracked nothing or tracked wrongly are refused; real ones,
+// a 190° fisheye with dark corners included, pass.
+TEST(CheckServesImage, RealCalibrationsPassAbsurdOnesFailWithTheReason) {
+  for (const CameraOptions& o :
+       {test::FisheyeOptions(), test::DistortedPinholeOptions(), test::IdealPinholeOptions()}) {
+    EXPECT_EQ(CheckServesImage(*MakeCamera(o)), std::nullopt) << ToString(o.type);
+  }
+  const auto reason = [](CameraOptions o, int k, double value) {
+    o.distortion[static_cast<std::size_t>(k)] = value;
+    const std::optional<std::string> why = CheckServesImage(*MakeCamera(o));
+    return why.value_or("(passed)");
+  };
+  EXPECT_NE(reason(test::FisheyeOptions(), 3, -1e12).find("pixels of a grid"), std::string::npos);
+  EXPECT_NE(reason(test::FisheyeOptions(), 0, 1e6).find("spans"), std::string::npos);
+  EXPECT_NE(reason(test::DistortedPinholeOptions(), 0, -2).find("pixels of a grid"),
+            std::string::npos);
+  CameraOptions huge_f = test::DistortedPinholeOptions();
+  huge_f.fx = huge_f.fy = 1e300;
+  EXPECT_NE(CheckServesImage(*MakeCamera(huge_f)).value_or("").find("spans 0°"),
+            std::string::npos);
+}
+
 TEST(CameraModel, InImageEdges) {
   const auto camera = MakeCamera(test::FisheyeOptions());  // 1280 x 960
   EXPECT_TRUE(camera->InImage(Vec2(0, 0)));
