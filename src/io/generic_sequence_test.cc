@@ -323,6 +323,12 @@ TEST(LidarBin, KittiRecordsHaveZeroTimeOffset) {
       .write(reinterpret_cast<const char*>(bad), sizeof(bad));
   EXPECT_THAT(ErrorText([&] { ReadLidarBin(dir / "nan.bin", kKittiFloatsPerPoint); }),
               HasSubstr("point 0"));
+  // A time offset no sweep has (issue 21: 1e10 s overflowed the nanosecond arithmetic).
+  const float late[10] = {1.f, 2.f, 3.f, 0.f, 0.05f, 1.f, 2.f, 3.f, 0.f, 1e10f};
+  std::ofstream(dir / "late.bin", std::ios::binary)
+      .write(reinterpret_cast<const char*>(late), sizeof(late));
+  EXPECT_THAT(ErrorText([&] { ReadLidarBin(dir / "late.bin", kGenericFloatsPerPoint); }),
+              HasSubstr("point 1 has a time offset of"));
 }
 
 }  // namespace

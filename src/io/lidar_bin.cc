@@ -79,6 +79,13 @@ std::vector<lidar::LidarPoint> ReadLidarBin(const fs::path& path, int floats_per
             "point " + std::to_string(i) + " has a NaN or infinite value; expected finite numbers");
       }
     }
+    if (floats_per_point == kGenericFloatsPerPoint && std::abs(r[4]) > lidar::kMaxTimeOffsetS) {
+      core::ThrowInputError(path.string(),
+                            "point " + std::to_string(i) + " has a time offset of " +
+                                std::to_string(r[4]) + " s; expected within ±" +
+                                std::to_string(static_cast<int>(lidar::kMaxTimeOffsetS)) +
+                                " s of the scan's time (a sweep lasts 0.05-0.2 s)");
+    }
     auto& p = points[i];
     p.x = r[0];
     p.y = r[1];

@@ -8,6 +8,11 @@
 
 namespace dspslam::lidar {
 
+/// Per-point time offsets (LidarPoint::time_offset) larger than this in magnitude are no sweep
+/// (one lasts 0.05–0.2 s): the readers refuse them and ScanBuffer::Add throws, so that time
+/// arithmetic in nanoseconds cannot overflow.
+inline constexpr double kMaxTimeOffsetS = 10.0;
+
 struct LidarPoint {
   float x = 0, y = 0, z = 0;  ///< metres, LiDAR frame
   float intensity = 0;        ///< reflectance as the sensor gives it

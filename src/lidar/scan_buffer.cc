@@ -45,6 +45,11 @@ void ScanBuffer::Add(LidarScan scan) {
       lo = std::min(lo, p.time_offset);
       hi = std::max(hi, p.time_offset);
     }
+    if (!(std::abs(lo) <= kMaxTimeOffsetS && std::abs(hi) <= kMaxTimeOffsetS)) {
+      throw std::invalid_argument("ScanBuffer::Add: a point time offset of " +
+                                  std::to_string(std::abs(lo) > std::abs(hi) ? lo : hi) +
+                                  " s is beyond ±10 s (no sweep lasts that long)");
+    }
     span.begin_ns = scan.t_ns + std::llround(1e9 * static_cast<double>(lo));
     span.end_ns = scan.t_ns + std::llround(1e9 * static_cast<double>(hi));
   }

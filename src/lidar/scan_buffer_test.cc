@@ -144,6 +144,21 @@ TEST(ScanBuffer, UntimedScansAreInstantsAndOldOnesAreDropped) {
   EXPECT_EQ(s[0]->index, 5);
 }
 
+// A point time offset of 1e10 s once overflowed the nanosecond arithmetic (UBSan, issue 21);
+// no sweep lasts more than seconds, so such a scan is a broken invariant.
+TEST(ScanBuffer, AbsurdPointTimeOffsetsThrow) {
+  ScanBuffer buffer({}, 0.0);
+  LidarScan scan = Sweep(0, 0);
+  scan.points[3].time_offset = 1e10f;
+  EXPECT_THROW(buffer.Add(scan), std::invalid_argument);
+  scan.points[3].time_offset = -11.0f;
+  EXPECT_THROW(buffer.Add(scan), std::invalid_argument);
+  EXPECT_EQ(buffer.size(), 0);
+  scan.points[3].time_offset = -9.5f;  // odd, but representable: accepted
+  buffer.Add(scan);
+  EXPECT_EQ(buffer.size(), 1);
+}
+
 TEST(ScanBuffer, NegativeOffsetAndMaxScans) {
   ScanBufferOptions options;
   options.max_scans = 1;
