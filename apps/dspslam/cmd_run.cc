@@ -119,6 +119,10 @@ void Run(const RunArgs& args) {
                           "no LiDAR calibration (LiDAR.T_cam_lidar in the settings or "
                           "sequence.yaml): the map starts from LiDAR depth");
   }
+  if (sequence->info().num_frames() == 0) {
+    core::ThrowInputError(root,
+                          "has no camera frames (an empty timestamps list?): nothing to track");
+  }
   if (sequence->info().num_scans() == 0) {
     core::ThrowInputError(root,
                           "no LiDAR scans (KITTI: velodyne/ or velodyne_points/ "

@@ -2,6 +2,7 @@
 // Internal to io: the Sequence every file-based reader builds once it has the lists of image and
 // scan files; loading and checking one file at a time is the same for all formats.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,11 @@ class FileSequence : public Sequence {
 
 /// Reads one image as 8-bit grey or BGR; InputError naming the file when it cannot be read.
 cv::Mat ReadImage(const std::filesystem::path& path);
+
+/// Width and height from a PNG's IHDR or a JPEG's SOF header, without decoding the image (so a
+/// 20000×20000 file is refused before its gigabyte of pixels is allocated); nullopt for another
+/// format or a header it cannot read (the decoder then decides).
+std::optional<cv::Size> ReadImageSize(const std::filesystem::path& path);
 
 /// InputError naming the folder ("<path>: <what> not found") when it is not an existing folder.
 void RequireFolder(const std::filesystem::path& path, const std::string& what);

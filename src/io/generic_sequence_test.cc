@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
+#include "io/file_sequence.h"
 #include "io/lidar_bin.h"
 #include "io/sequence.h"
 #include "io/sequence_writer.h"
@@ -276,6 +277,29 @@ TEST(GenericSequence, WrongImageSizeIsNamedWithBothSizes) {
   EXPECT_THAT(error, HasSubstr("40x30"));
   EXPECT_THAT(error, HasSubstr("expected 64x48"));
   EXPECT_THAT(error, HasSubstr("sequence.yaml"));
+}
+
+// A 20000x20000 image is refused from its header, before 400 MB of pixels are decoded (issue
+// 21): the file below is only the header, so decoding it would fail with another message.
+TEST(GenericSequence, HugeImageIsRefusedFromItsHeader) {
+  testing::TempDir dir;
+  WriteRecording(dir / "seq", MakeRecording(0, CV_8UC1));
+  const fs::path png = dir / "seq" / "camera0" / "images" / "000002.png";
+  const unsigned char header[33] = {0x89, 'P',  'N', 'G', '\r', '\n', 0x1a, '\n', 0,    0, 0,
+                                    13,   'I',  'H', 'D', 'R',  0,    0,    0x4e, 0x20, 0, 0,
+                                    0x4e, 0x20, 8,   0,   0,    0,    0,    0,    0,    0, 0};
+  std::ofstream(png, std::ios::binary).write(reinterpret_cast<const char*>(header), 33);
+  EXPECT_EQ(internal::ReadImageSize(png), cv::Size(20000, 20000));
+  const auto seq = OpenSequence(dir / "seq");
+  EXPECT_THAT(ErrorText([&] { seq->ReadFrame(2); }), HasSubstr("image is 20000x20000"));
+  // Real files: the size from the header is the decoded size, PNG and JPEG.
+  const cv::Mat image(30, 40, CV_8UC3, cv::Scalar(1, 2, 3));
+  cv::imwrite((dir / "a.png").string(), image);
+  cv::imwrite((dir / "a.jpg").string(), image);
+  EXPECT_EQ(internal::ReadImageSize(dir / "a.png"), cv::Size(40, 30));
+  EXPECT_EQ(internal::ReadImageSize(dir / "a.jpg"), cv::Size(40, 30));
+  std::ofstream(dir / "a.txt") << "not an image";
+  EXPECT_EQ(internal::ReadImageSize(dir / "a.txt"), std::nullopt);
 }
 
 TEST(GenericSequence, NanPoseIsNamedWithFileAndLine) {

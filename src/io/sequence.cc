@@ -1,7 +1,11 @@
 #include "io/sequence.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
 #include <system_error>
 
 #include <opencv2/imgcodecs.hpp>
@@ -106,6 +110,35 @@ FileSequence::FileSequence(SequenceInfo info, std::vector<fs::path> images,
                 "FileSequence: one scan file per scan time");
 }
 
+std::optional<cv::Size> ReadImageSize(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::array<unsigned char, 4096> b{};
+  in.read(reinterpret_cast<char*>(b.data()), b.size());
+  const auto n = static_cast<std::size_t>(in.gcount());
+  const auto be16 = [&](std::size_t i) { return (b[i] << 8) | b[i + 1]; };
+  const auto be32 = [&](std::size_t i) {
+    return (static_cast<uint32_t>(be16(i)) << 16) | static_cast<uint32_t>(be16(i + 2));
+  };
+  constexpr unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (n >= 24 && std::equal(kPng, kPng + 8, b.begin()) && std::memcmp(&b[12], "IHDR", 4) == 0) {
+    const uint32_t w = be32(16), h = be32(20);
+    if (w == 0 || h == 0 || w > (1u << 30) || h > (1u << 30)) return std::nullopt;
+    return cv::Size(static_cast<int>(w), static_cast<int>(h));
+  }
+  if (n >= 4 && b[0] == 0xff && b[1] == 0xd8) {
+    // JPEG: walk the marker segments to the first start-of-frame (C0-CF but C4, C8, CC).
+    for (std::size_t i = 2; i + 9 < n;) {
+      if (b[i] != 0xff) return std::nullopt;
+      const unsigned char m = b[i + 1];
+      if (m >= 0xc0 && m <= 0xcf && m != 0xc4 && m != 0xc8 && m != 0xcc) {
+        return cv::Size(be16(i + 7), be16(i + 5));
+      }
+      i += 2 + static_cast<std::size_t>(be16(i + 2));
+    }
+  }
+  return std::nullopt;
+}
+
 cv::Mat ReadImage(const fs::path& path) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) core::ThrowInputError(path.string(), "image file not found");
@@ -123,15 +156,20 @@ CameraFrame FileSequence::LoadFrame(int index) const {
   frame.t_ns = info().frame_times_ns[index];
   frame.index = index;
   frame.path = images_[index];
-  frame.image = ReadImage(frame.path);
   const auto& cam = info().settings.camera;
-  if (frame.image.cols != cam.width || frame.image.rows != cam.height) {
-    core::ThrowInputError(frame.path.string(),
-                          "image is " + std::to_string(frame.image.cols) + "x" +
-                              std::to_string(frame.image.rows) + ", expected " +
-                              std::to_string(cam.width) + "x" + std::to_string(cam.height) +
-                              " (Camera.width x Camera.height from " + size_source_ + ")");
-  }
+  const auto check_size = [&](const cv::Size& size) {
+    if (size.width != cam.width || size.height != cam.height) {
+      core::ThrowInputError(frame.path.string(),
+                            "image is " + std::to_string(size.width) + "x" +
+                                std::to_string(size.height) + ", expected " +
+                                std::to_string(cam.width) + "x" + std::to_string(cam.height) +
+                                " (Camera.width x Camera.height from " + size_source_ + ")");
+    }
+  };
+  // From the header first: a wrong size is refused before the pixels are decoded.
+  if (std::optional<cv::Size> size = ReadImageSize(frame.path)) check_size(*size);
+  frame.image = ReadImage(frame.path);
+  check_size(frame.image.size());
   return frame;
 }
 

@@ -104,6 +104,14 @@ TEST_F(RunCli, OutOfRangeValuesAreRefusedWithTheFlagAndTheRange) {
   }
   EXPECT_FALSE(fs::exists(dir_ / "o"));
   EXPECT_FALSE(fs::exists(dir_ / "s"));
+
+  // A sequence whose camera timestamps list is empty: refused, not "0 of 0 frames tracked".
+  const fs::path empty = dir_ / "empty";
+  fs::copy(Sequence(), empty, fs::copy_options::recursive);
+  std::ofstream(empty / "camera0" / "timestamps.txt") << "# camera0 frames: t_ns filename\n";
+  EXPECT_EQ(
+      Run("run --sequence " + Quote(empty.string()) + " --out " + Quote((dir_ / "o").string())), 2);
+  EXPECT_THAT(Err(), HasSubstr("has no camera frames"));
 }
 
 TEST_F(RunCli, KittiTrajectoryHasALinePerInputFrameAndANewRunLeavesNoOldFile) {
