@@ -211,8 +211,8 @@ void AddEvalObjectsCommand(CLI::App* eval) {
   objects
       ->add_option("--max-dt", args->max_dt_s,
                    "time tolerance pairing estimated and ground-truth camera poses, and "
-                   "keyframes with camera frames, s")
-      ->check(NonNegative())
+                   "keyframes with camera frames, s (at most 1e6)")
+      ->check(CLI::Range(0.0, 1e6))
       ->capture_default_str()
       ->type_name("SECONDS");
   objects
@@ -294,8 +294,9 @@ void AddEvalCommands(CLI::App& app) {
       ->capture_default_str();
   traj->add_option("--max-dt", args->max_dt_s,
                    "timestamp association: largest time difference in seconds between paired "
-                   "poses (each estimate takes the nearest ground-truth pose, one-to-one)")
-      ->check(NonNegative())
+                   "poses (each estimate takes the nearest ground-truth pose, one-to-one); at most "
+                   "1e6 (nanoseconds must fit 64 bits)")
+      ->check(CLI::Range(0.0, 1e6))
       ->capture_default_str()
       ->type_name("SECONDS");
   traj->add_option("--rpe-delta", args->rpe_delta,

@@ -175,6 +175,11 @@ Rle EncodeMask(const cv::Mat& mask) {
   return EncodeRle(mask(roi).clone(), roi, mask.rows, mask.cols);
 }
 
+// Boxes beyond these are no object: a 3e38 m box once became one, and a 1e308 m one stopped
+// the run in the GLB writer after the run (issue 21).
+constexpr double kMaxBoxSide = 100.0;   // m
+constexpr double kMaxBoxRange = 1.0e4;  // m from the sensor
+
 std::vector<detect::Detection3D> ReadDetections3DJson(const fs::path& path,
                                                       const std::string& text) {
   const json root = ParseJsonFile(path, text);
@@ -197,8 +202,12 @@ std::vector<detect::Detection3D> ReadDetections3DJson(const fs::path& path,
     det.centre = NumberArray<3>(path, field, d, "center", "[x, y, z] (box centre, LiDAR frame, m)");
     det.dimensions =
         NumberArray<3>(path, field, d, "dimensions", "[length, width, height] (m, positive)");
-    if ((det.dimensions.array() <= 0.0).any()) {
-      Fail(path, field + ".dimensions", "expected positive [length, width, height]");
+    if ((det.dimensions.array() <= 0.0).any() || (det.dimensions.array() > kMaxBoxSide).any()) {
+      Fail(path, field + ".dimensions",
+           "expected positive [length, width, height] of at most 100 m");
+    }
+    if (!(det.centre.norm() <= kMaxBoxRange)) {
+      Fail(path, field + ".center", "expected a box centre within 10 km of the sensor");
     }
     if (d.contains("yaw")) {
       det.yaw = FiniteNumber(path, field + ".yaw", d["yaw"]);
@@ -249,9 +258,13 @@ std::vector<detect::Detection3D> ReadKittiLabels(const fs::path& path,
       v[k] = *x;
     }
     const double h = v[8], w = v[9], l = v[10];
-    if (h <= 0 || w <= 0 || l <= 0) {
-      core::ThrowInputError(where, "dimensions h w l must be positive, got " + line.fields[8] +
-                                       " " + line.fields[9] + " " + line.fields[10]);
+    if (h <= 0 || w <= 0 || l <= 0 || h > kMaxBoxSide || w > kMaxBoxSide || l > kMaxBoxSide) {
+      core::ThrowInputError(where, "dimensions h w l must be positive and at most 100 m, got " +
+                                       line.fields[8] + " " + line.fields[9] + " " +
+                                       line.fields[10]);
+    }
+    if (!(geometry::Vec3(v[11], v[12], v[13]).norm() <= kMaxBoxRange)) {
+      core::ThrowInputError(where, "location x y z must be within 10 km of the camera");
     }
     detect::Detection3D det =
         KittiBoxToLidar(geometry::Vec3(v[11], v[12], v[13]), h, w, l, v[14], T_cam_lidar);

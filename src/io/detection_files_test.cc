@@ -308,6 +308,26 @@ TEST(Detections3D, KittiErrorsNameTheLine) {
                ":3:", "unknown type 'Bicycle'");
   expect_error("Van 0 0 0 0 0 1 1 1.5 abc 4 2 1.6 10 0\n", ":1:", "field 10 (w) 'abc'");
   expect_error("Van 0 0 0 0 0 1 1 1.5 0 4 2 1.6 10 0\n", ":1:", "must be positive");
+  // Boxes no object has (issue 21: a 3e38 m box became an object).
+  expect_error("Car 0 0 0 0 0 1 1 1.5 1.8 3e38 2 1.6 10 0\n", ":1:", "at most 100 m");
+  expect_error("Car 0 0 0 0 0 1 1 1.5 1.8 4 2e6 1.6 10 0\n", ":1:", "within 10 km");
+}
+
+TEST(Detections3D, JsonBoxesBeyondAnyObjectAreRefused) {
+  testing::TempDir dir;
+  std::vector<detect::Detection3D> dets(1);
+  dets[0].cls = "car";
+  dets[0].score = 0.9;
+  dets[0].centre = Vec3(10, 0, 0);
+  dets[0].dimensions = Vec3(3e38, 1.8, 1.5);
+  WriteDetections3D(dir / "big.json", dets, 0, 0);
+  EXPECT_NE(InputErrorOf([&] { ReadDetections3D(dir / "big.json"); }).find("at most 100 m"),
+            std::string::npos);
+  dets[0].dimensions = Vec3(4, 1.8, 1.5);
+  dets[0].centre = Vec3(2e6, 0, 0);
+  WriteDetections3D(dir / "far.json", dets, 0, 0);
+  EXPECT_NE(InputErrorOf([&] { ReadDetections3D(dir / "far.json"); }).find("within 10 km"),
+            std::string::npos);
 }
 
 TEST(Detections3D, KittiTypes) {

@@ -93,6 +93,18 @@ Mat4 FromRt(const Mat3& R, const Vec3& t) {
   return T;
 }
 
+// A rectifying rotation as printed by the KITTI devkit (6 decimals) is orthonormal to ~1e-6; a
+// matrix far from that is a wrong or garbled file, not something to re-orthonormalise.
+Mat3 RequireRotation(const fs::path& path, const std::string& key, const Mat3& R) {
+  const double error = (R.transpose() * R - Mat3::Identity()).norm();
+  if (!(error <= 1e-3) || !(R.determinant() > 0)) {
+    core::ThrowInputError(path.string() + ": " + key,
+                          "is not a rotation (|RᵀR − I| = " + std::to_string(error) +
+                              ", det = " + std::to_string(R.determinant()) + ")");
+  }
+  return R;
+}
+
 const Mat34& RequireP(const KittiCalib& calib, int camera) {
   if (camera < 0 || camera > 3) {
     throw std::invalid_argument("KITTI camera must be 0..3, got " + std::to_string(camera));
@@ -114,7 +126,9 @@ KittiCalib ReadKittiCalibTxt(const fs::path& path) {
   for (int c = 0; c < 4; ++c) {
     if (auto v = Numbers(lines, path, Name("P", c), 12)) calib.P[c] = ToMat34(*v);
   }
-  if (auto v = Numbers(lines, path, "R0_rect", 9)) calib.R0_rect = ToMat3(*v);
+  if (auto v = Numbers(lines, path, "R0_rect", 9)) {
+    calib.R0_rect = RequireRotation(path, "R0_rect", ToMat3(*v));
+  }
   for (const char* key : {"Tr", "Tr_velo_to_cam"}) {
     if (auto v = Numbers(lines, path, key, 12)) {
       Mat4 T = Mat4::Identity();
@@ -145,7 +159,7 @@ KittiCalib ReadKittiRawCalib(const fs::path& cam_to_cam, const fs::path& velo_to
   }
   const auto R0 = Numbers(cam, cam_to_cam, "R_rect_00", 9);
   if (!R0) core::ThrowInputError(cam_to_cam.string(), "R_rect_00 missing (9 numbers)");
-  calib.R0_rect = ToMat3(*R0);
+  calib.R0_rect = RequireRotation(cam_to_cam, "R_rect_00", ToMat3(*R0));
   if (!calib.P[0] && !calib.P[1] && !calib.P[2] && !calib.P[3]) {
     core::ThrowInputError(cam_to_cam.string(), "no P_rect_00 ... P_rect_03 (12 numbers each)");
   }

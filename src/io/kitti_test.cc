@@ -217,6 +217,10 @@ TEST(KittiOdometry, BadInputIsNamed) {
               HasSubstr("calib.txt:1: P0 has 3 numbers, expected 12"));
   std::ofstream(f.root() / "calib.txt") << "P0: 1 0 0 0 0 1 0 0 0 0 1 nan\n";
   EXPECT_THAT(ErrorText([&] { OpenSequence(f.root()); }), HasSubstr("calib.txt:1: P0 value 'nan'"));
+  // A rectifying matrix that is no rotation is refused, not re-orthonormalised (issue 21).
+  std::ofstream(f.root() / "calib.txt")
+      << "P0: 700 0 600 0 0 700 180 0 0 0 1 0\nR0_rect: 1 0 0 0 2 0 0 0 1\n";
+  EXPECT_THAT(ErrorText([&] { OpenSequence(f.root()); }), HasSubstr("R0_rect: is not a rotation"));
 }
 
 // ---- KITTI raw, synthetic (raw calibration pair, timestamps) ---------------------------------
