@@ -128,6 +128,14 @@ TrajectoryReport EvaluateTrajectory(const io::Trajectory& gt, const io::Trajecto
   report.end_error_m =
       (T_gt_est_start * pairs.est.back().translation() - pairs.gt.back().translation()).norm();
   report.ate = ComputeAte(pairs);
+  report.per_pose.reserve(pairs.gt.size());
+  for (std::size_t k = 0; k < pairs.gt.size(); ++k) {
+    const geometry::SE3 &g = pairs.gt[k], &e = pairs.est[k];
+    report.per_pose.push_back(
+        {pairs.t_ns[k], g.translation(), e.translation(),
+         (g.translation() - e.translation()).norm(),
+         geometry::RotationAngle(g.rotation().transpose() * e.rotation()) * kRadToDeg});
+  }
   report.rpe = ComputeRpe(pairs, options.rpe);
   report.drift = ComputeKittiDrift(pairs, options.drift);
   return report;
@@ -182,6 +190,14 @@ Json ToJson(const TrajectoryReport& report) {
               {"rmse_percent_of_path",
                number_if(report.gt_length_m > 0,
                          100.0 * report.ate.translation_m.rmse / report.gt_length_m)}};
+  Json per_pose = Json::array();
+  for (const PoseError& p : report.per_pose) {
+    per_pose.push_back({{"t_s", static_cast<double>(p.t_ns) * 1e-9},
+                        {"gt", {p.gt.x(), p.gt.y(), p.gt.z()}},
+                        {"est", {p.est.x(), p.est.y(), p.est.z()}},
+                        {"translation_m", p.translation_m},
+                        {"rotation_deg", p.rotation_deg}});
+  }
   const bool by_distance = report.rpe.options.delta_m > 0;
   j["rpe"] = {{"delta_unit", by_distance ? "m" : "frames"},
               {"delta", by_distance ? Json(report.rpe.options.delta_m)
@@ -205,6 +221,7 @@ Json ToJson(const TrajectoryReport& report) {
                       {"step_frames", d.step_frames},
                       {"lengths", lengths}};
   j["warnings"] = report.warnings;
+  j["per_pose"] = std::move(per_pose);  // last: the long part
   return j;
 }
 

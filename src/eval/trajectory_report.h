@@ -32,6 +32,13 @@ struct TrajectoryEvalOptions {
   void Check() const;
 };
 
+/// One associated pose: where both were and how far apart (the report's plots over time).
+struct PoseError {
+  int64_t t_ns = 0;                                                          ///< ground-truth time
+  geometry::Vec3 gt = geometry::Vec3::Zero(), est = geometry::Vec3::Zero();  ///< est aligned
+  double translation_m = 0, rotation_deg = 0;
+};
+
 struct TrajectoryReport {
   std::string gt_name;     ///< free text for the output, e.g. the file name
   std::string est_name;    ///< free text for the output, e.g. the file name
@@ -63,6 +70,7 @@ struct TrajectoryReport {
   double end_error_m = 0;
 
   AteResult ate;
+  std::vector<PoseError> per_pose;  ///< every associated pair, in order (JSON "per_pose")
   RpeResult rpe;
   DriftResult drift;
   std::vector<std::string> warnings;  ///< e.g. index association with different lengths

@@ -52,8 +52,25 @@ TEST(TrajectoryReport, ExampleDataSim3) {
   EXPECT_EQ(report.rpe.translation_m.count, report.associated - 1);
   EXPECT_TRUE(report.warnings.empty());
 
+  // Per pose: every pair, in time order, the errors the ATE summarises.
+  ASSERT_EQ(report.per_pose.size(), report.associated);
+  double sum = 0;
+  for (std::size_t k = 0; k < report.per_pose.size(); ++k) {
+    const PoseError& p = report.per_pose[k];
+    EXPECT_NEAR(p.translation_m, (p.gt - p.est).norm(), 1e-12);
+    if (k > 0) {
+      EXPECT_GT(p.t_ns, report.per_pose[k - 1].t_ns);
+    }
+    sum += p.translation_m * p.translation_m;
+  }
+  EXPECT_NEAR(std::sqrt(sum / report.per_pose.size()), report.ate.translation_m.rmse, 1e-12);
+
   const nlohmann::ordered_json j = ToJson(report);
   EXPECT_EQ(j["schema"], "dspslam.eval.traj/1");
+  ASSERT_EQ(j["per_pose"].size(), report.associated);
+  EXPECT_DOUBLE_EQ(j["per_pose"][3]["translation_m"].get<double>(),
+                   report.per_pose[3].translation_m);
+  EXPECT_EQ(j["per_pose"][3]["gt"].size(), 3u);
   EXPECT_EQ(j["ground_truth"]["name"], "gt.tum");
   EXPECT_EQ(j["association"]["mode"], "timestamp");
   EXPECT_EQ(j["association"]["pairs"], report.associated);
