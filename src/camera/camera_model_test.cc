@@ -56,8 +56,7 @@ TEST(CheckServesImage, RealCalibrationsPassAbsurdOnesFailWithTheReason) {
             std::string::npos);
   CameraOptions huge_f = test::DistortedPinholeOptions();
   huge_f.fx = huge_f.fy = 1e300;
-  EXPECT_NE(CheckServesImage(*MakeCamera(huge_f)).value_or("").find("spans 0°"),
-            std::string::npos);
+  EXPECT_NE(CheckServesImage(*MakeCamera(huge_f)).value_or("").find("spans 0°"), std::string::npos);
 }
 
 TEST(CameraModel, InImageEdges) {

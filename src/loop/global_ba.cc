@@ -54,8 +54,8 @@ void GlobalBundleAdjuster::Stop() { worker_.Stop(); }
 
 void GlobalBundleAdjuster::Request(int segment) {
   const uint64_t generation = ++generation_;  // aborts the running one at its next iteration
-  // Never blocks for long: at most the running job and this one are queued (older queued ones
-  // are skipped when their turn comes).
+  // Queued requests older than this one are skipped when their turn comes (the worker checks
+  // the generation), so the queue only ever holds a few.
   worker_.Push({segment, generation});
 }
 
