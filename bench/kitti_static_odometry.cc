@@ -9,8 +9,10 @@
 // With --write-masks DIR it writes, per camera frame, the detector's vehicle boxes of the
 // nearest scan projected into the image (the hull of the corners) as 2D detections, for
 // `dspslam run --movable-masks DIR`: what keeping the vehicles out of tracking does.
+// With --write-reference REF.tum it writes the road-corridor-removed estimate (camera frame of
+// scan 0, scan times), for `dspslam eval traj --est T.tum --gt REF.tum`.
 //   kitti_static_odometry --kitti-raw ../shared/data/kitti_raw_0052_78 [--trajectory T.tum]
-//                         [--corridor 7.5] [--write-masks DIR]
+//                         [--corridor 7.5] [--write-masks DIR] [--write-reference REF.tum]
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -67,7 +69,7 @@ void Print(const Estimate& e) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  fs::path root, trajectory, masks;
+  fs::path root, trajectory, masks, reference;
   double corridor = 7.5;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
@@ -79,6 +81,8 @@ int main(int argc, char** argv) {
       corridor = std::atof(argv[i + 1]);
     } else if (a == "--write-masks") {
       masks = argv[i + 1];
+    } else if (a == "--write-reference") {
+      reference = argv[i + 1];
     } else {
       std::fprintf(stderr, "error: unknown option %s\n", a.c_str());
       return 2;
@@ -87,7 +91,7 @@ int main(int argc, char** argv) {
   if (root.empty()) {
     std::fprintf(stderr,
                  "usage: kitti_static_odometry --kitti-raw DIR [--trajectory T.tum] "
-                 "[--corridor M] [--write-masks DIR]\n");
+                 "[--corridor M] [--write-masks DIR] [--write-reference REF.tum]\n");
     return 2;
   }
   const auto sequence = dspslam::io::OpenKittiRaw(root);
@@ -178,6 +182,15 @@ int main(int argc, char** argv) {
   std::printf("%s: %d scans, LiDAR-only ICP in the camera frame of scan 0 (x right, z ahead)\n",
               root.string().c_str(), info.num_scans());
   for (const Estimate& e : estimates) Print(e);
+  if (!reference.empty()) {
+    // The static-structure estimate (road corridor removed) at the scan times, for eval traj.
+    dspslam::io::Trajectory ref;
+    for (int k = 0; k < info.num_scans(); ++k) {
+      ref.push_back({info.scan_times_ns[k], estimates.back().T_c0_ck[k]});
+    }
+    dspslam::io::WriteTrajectoryTum(ref, reference);
+    std::printf("wrote the road-corridor-removed estimate to %s\n", reference.string().c_str());
+  }
   if (!trajectory.empty()) {
     const auto t = dspslam::io::ReadTrajectoryTum(trajectory);
     std::vector<SE3> run;

@@ -43,6 +43,9 @@ struct RunArgs {
   int workers = 2;
   int worker_nice = objects::ReconstructionPoolOptions{}.worker_nice;
   bool no_movable_masks = false;
+  bool no_motion_check = false;
+  bool moving_boxes = false;
+  std::string depth_points = "bridge";
   int camera = -1;
   std::string segmenter;
   std::vector<std::string> segmenter_classes;
@@ -141,6 +144,13 @@ void Run(const RunArgs& args) {
     core::ThrowInputError("--depth-strategy " + args.depth_strategy, "expected rectify or distort");
   }
   options.system.tracking.virtual_fov_deg = args.virtual_fov_deg;
+  options.system.tracking.reject_moving = !args.no_motion_check;
+  options.system.tracking.use_moving_boxes = args.moving_boxes;
+  if (args.depth_points == "always") {
+    options.system.tracking.depth_points_always = true;
+  } else if (args.depth_points != "bridge") {
+    core::ThrowInputError("--depth-points " + args.depth_points, "expected bridge or always");
+  }
   if (args.objects || settings.objects) {
     options.system.objects = settings.objects ? *settings.objects : objects::ObjectsOptions{};
     options.system.objects->enabled = true;
@@ -249,6 +259,10 @@ void Run(const RunArgs& args) {
                  options.system.vocabulary->num_words());
   } else if (!args.vocabulary.empty()) {
     core::ThrowInputError("--vocabulary", "needs --loop-closing or --localize-only");
+  }
+  if (args.moving_boxes && !options.system.objects) {
+    core::ThrowInputError("--moving-boxes",
+                          "needs --objects (the boxes come from the object layer)");
   }
   if (args.no_global_ba && !args.loop_closing) {
     core::ThrowInputError("--no-global-ba", "needs --loop-closing");
@@ -412,6 +426,17 @@ void AddRunCommand(CLI::App& app) {
                   "folder of per-frame 2D detections (<frame>.json, COCO RLE masks, e.g. a "
                   "simulated sequence's detections/2d); keypoints on cars, buses, motorcycles "
                   "and pedestrians do not anchor tracking");
+  cmd->add_flag("--no-motion-check", args->no_motion_check,
+                "keep keypoint tracks whose LiDAR points move against the ego motion (the "
+                "detector-free moving-object check, docs/slam.md, is on by default)");
+  cmd->add_flag("--moving-boxes", args->moving_boxes,
+                "with --objects: the boxes of objects the object layer saw moving, predicted to "
+                "each frame, keep keypoints and LiDAR depth out of tracking (off by default: "
+                "docs/slam.md)");
+  cmd->add_option("--depth-points", args->depth_points,
+                  "the last frame's LiDAR depth points in tracking: bridge (only in frames with "
+                  "too few map points, as ORB-SLAM3) or always (the tracker before 2026-12-24)")
+      ->capture_default_str();
   cmd->add_option("--segmenter", args->segmenter,
                   "YOLO-seg ONNX model (YOLOv8/YOLO11-seg export, opset 12; docs/"
                   "detection_format.md §4) run on every frame: the 2D detections of --objects "

@@ -595,6 +595,7 @@ std::map<KeyframeId, SE3> Map::ApplyCorrection(const std::map<KeyframeId, SE3>& 
       auto d = delta.find(ob.keyframe);
       if (d == delta.end()) continue;
       o.T_world_obj = d->second * o.T_world_obj;
+      o.velocity = d->second.rotation() * o.velocity;
       break;
     }
   }
@@ -677,6 +678,16 @@ std::vector<MapObject> Map::Objects() const {
   std::lock_guard lock(mutex_);
   std::vector<MapObject> out;
   for (const auto& [id, o] : objects_) out.push_back(o);
+  return out;
+}
+
+std::vector<MovingObject> Map::MovingObjects() const {
+  std::lock_guard lock(mutex_);
+  std::vector<MovingObject> out;
+  for (const auto& [id, o] : objects_) {
+    if (o.moving)
+      out.push_back({id, o.segment, o.T_world_obj, o.dimensions, o.velocity, o.last_frame});
+  }
   return out;
 }
 

@@ -180,6 +180,8 @@ class Map {
   void EraseObject(ObjectId id);
   std::optional<MapObject> GetObject(ObjectId id) const;
   std::vector<MapObject> Objects() const;  ///< copies, ascending id
+  /// The objects flagged moving, without their meshes (read by tracking every frame).
+  std::vector<MovingObject> MovingObjects() const;
   int num_objects() const;
 
   // ---- whole map ---------------------------------------------------------------------------

@@ -63,6 +63,16 @@ struct ObjectObservation {
   int pose_views = 0;  ///< views that reconstruction used (more views: a better measurement)
 };
 
+/// What tracking needs of a moving object (Map::MovingObjects): no mesh, no observations.
+struct MovingObject {
+  ObjectId id = kNoId;
+  int segment = 0;
+  geometry::SE3 T_world_obj;  ///< at frame last_frame
+  geometry::Vec3 dimensions = geometry::Vec3::Zero();
+  geometry::Vec3 velocity = geometry::Vec3::Zero();  ///< world metres per frame
+  int last_frame = 0;
+};
+
 /// An object of the map (paper Alg. 1/2): inserted at once as a placeholder from its 3D box,
 /// completed when its reconstruction (pose, scale, shape code, mesh) comes back.
 struct MapObject {
@@ -76,7 +86,11 @@ struct MapObject {
   std::vector<ObjectObservation> observations;
   bool reconstructed = false;
   bool moving = false;  ///< moved between observations: kept out of static landmarks
-  int version = 0;      ///< of the last reconstruction applied
+  /// Moving objects: world displacement per frame between their last two observations, and
+  /// the frame of the latest (tracking predicts their boxes to its frames with them).
+  geometry::Vec3 velocity = geometry::Vec3::Zero();
+  int last_frame = 0;
+  int version = 0;                             ///< of the last reconstruction applied
   std::vector<Eigen::Vector3f> mesh_vertices;  ///< metric object frame
   std::vector<Eigen::Vector3i> mesh_faces;
 };

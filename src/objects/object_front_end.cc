@@ -411,6 +411,10 @@ void ObjectFrontEnd::ProcessKeyframe(const KeyframeObjectsInput& in) {
     if (object && object->moving) {
       rec.velocity = (candidates[k].position - previous_position) /
                      std::max(1, in.frame_index - rec.last_frame);
+      map_->EditObject(a.object_id, [&](map::MapObject& o) {
+        o.velocity = rec.velocity;  // for tracking (TrackingOptions::moving_box_margin_m)
+        o.last_frame = in.frame_index;
+      });
     }
     rec.last_frame = in.frame_index;
     if (!object || object->moving || ++rec.observations_since_task < options_.refine_every) {

@@ -207,6 +207,9 @@ void System::Handle(Event event) {
   auto& fe = std::get<FrameEvent>(event);
   if (options_.mode != RunMode::kSync) --frames_waiting_;
   const bool sync = options_.mode == RunMode::kSync;
+  if (options_.objects && options_.objects->enabled && options_.tracking.use_moving_boxes) {
+    fe.frame.moving_objects = map_.MovingObjects();  // their boxes keep out of tracking
+  }
   tracking::TrackResult r = tracker_.Track(fe.frame, sync || mapper_.idle());
   if (r.new_keyframe != map::kNoId) {
     mapping::KeyframeJob job;

@@ -9,6 +9,7 @@
 #include "geometry/pnp.h"
 #include "map/point_matching.h"
 #include "optim/pose_only.h"
+#include "tracking/moving_boxes.h"
 
 namespace dspslam::tracking {
 
@@ -39,6 +40,11 @@ struct Tracker::FrameData {
   std::vector<Vec3> bearing;  // unit ray per keypoint (zero when the model has none)
   std::vector<lidar::KeypointDepth> depth;
   std::vector<bool> movable;
+  // Per keypoint track (TrackingOptions::reject_moving): the world point of its first depth,
+  // and whether it has moved off it.
+  std::vector<Vec3> anchor;
+  std::vector<bool> has_anchor;
+  std::vector<bool> moving;
   std::vector<PointId> points;  // matched map point, or kNoId
   std::vector<Vec3> p_world;    // matched position (map point or last frame's depth point)
   std::vector<bool> matched;
@@ -53,6 +59,8 @@ struct Tracker::FrameData {
     if (!depth[i].valid() || bearing[i].z() <= 1e-6) return std::nullopt;
     return bearing[i] * (depth[i].depth / bearing[i].z());
   }
+  // On a movable object's mask or on a track that moves: kept out of tracking and the map.
+  bool Excluded(int i) const { return movable[i] || moving[i]; }
   void ClearMatch(int i) {
     matched[i] = false;
     points[i] = kNoId;
@@ -66,6 +74,15 @@ static std::shared_ptr<const camera::VirtualPinhole> MakeVirtual(
       camera::VirtualPinhole::ForFieldOfView(camera, fov_deg, camera->width(), camera->height()));
 }
 
+// The angle one pixel spans at the image centre: turns a keypoint's pixel noise into the
+// lateral noise of its 3D point for any camera model.
+static double RadiansPerPixel(const camera::CameraModel& camera) {
+  const Vec2 c(0.5 * (camera.width() - 1), 0.5 * (camera.height() - 1));
+  const auto a = camera.Unproject(c), b = camera.Unproject(c + Vec2(1, 0));
+  if (!a || !b) return 1e-3;
+  return std::acos(std::clamp(a->normalized().dot(b->normalized()), -1.0, 1.0));
+}
+
 Tracker::Tracker(std::shared_ptr<const camera::CameraModel> camera,
                  std::optional<lidar::LidarOptions> lidar, const TrackingOptions& options,
                  map::Map* map)
@@ -77,6 +94,7 @@ Tracker::Tracker(std::shared_ptr<const camera::CameraModel> camera,
       virtual_(MakeVirtual(camera_, options.virtual_fov_deg)),
       depth_(virtual_, options.depth) {
   options_.Check();
+  rad_per_px_ = RadiansPerPixel(*camera_);
   next_segment_ = map_->max_segment() + 1;  // a loaded map keeps its segments
   if (lidar_) {
     lidar_->Check();
@@ -103,7 +121,8 @@ void Tracker::AddScan(lidar::LidarScan scan) {
   if (scans_) scans_->Add(std::move(scan));
 }
 
-void Tracker::ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackResult* r) {
+void Tracker::ExtractAndAssociate(const FrameInput& input, const SE3& predicted, FrameData* f,
+                                  TrackResult* r) {
   core::Timer timer;
   f->features = extractor_.Extract(input.image);
   const int n = f->size();
@@ -134,14 +153,49 @@ void Tracker::ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackRe
     }
     f->deskewed = motion_known_;
   }
-  f->depth = depth_.Associate(raw, rectified, points_cam);
-  f->points_cam = std::move(points_cam);
+  // The object layer's moving objects: keypoints whose rays pass through their boxes stay out,
+  // and so do the LiDAR points inside them (they would give depth to the keypoints around).
+  const std::vector<CameraBox> boxes =
+      PredictBoxes(input.moving_objects, input.index, segment_, predicted,
+                   options_.moving_box_margin_m, options_.moving_box_max_age_frames);
+  bool boxes_used = false;
+  if (!boxes.empty()) {
+    const auto in_a_box = [&](auto&& test) {
+      return std::any_of(boxes.begin(), boxes.end(), test);
+    };
+    std::vector<bool> hit(n, false);
+    for (int i = 0; i < n; ++i) {
+      hit[i] = !f->movable[i] && !f->bearing[i].isZero() &&
+               in_a_box([&](const CameraBox& b) { return b.HitBy(f->bearing[i]); });
+    }
+    std::vector<Vec3> outside = points_cam;
+    std::erase_if(outside, [&](const Vec3& p) {
+      return in_a_box([&](const CameraBox& b) { return b.Holds(p); });
+    });
+    f->depth = depth_.Associate(raw, rectified, outside);
+    int usable = 0;
+    for (int i = 0; i < n; ++i) usable += f->depth[i].valid() && !f->movable[i] && !hit[i];
+    // Boxes that would leave too little depth to track are not used in this frame (on the real
+    // KITTI clip the classical detector's boxes of the queue hid up to 90 % of the view).
+    if ((boxes_used = usable >= options_.min_init_depth_points)) {
+      for (int i = 0; i < n; ++i) {
+        if (!hit[i]) continue;
+        f->movable[i] = true;
+        ++r->num_in_moving_boxes;
+      }
+    }
+  }
+  if (!boxes_used) f->depth = depth_.Associate(raw, rectified, points_cam);
+  f->points_cam = std::move(points_cam);  // all of them: the object layer needs the moving ones
   for (int i = 0; i < n; ++i) {
     if (f->depth[i].valid()) ++r->num_depth;
   }
   r->num_features = n;
   r->times.depth_ms = timer.ElapsedMs();
 
+  f->anchor.assign(n, Vec3::Zero());
+  f->has_anchor.assign(n, false);
+  f->moving.assign(n, false);
   f->points.assign(n, kNoId);
   f->p_world.assign(n, Vec3::Zero());
   f->matched.assign(n, false);
@@ -156,13 +210,12 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   FrameData f;
   f.index = input.index;
   f.t_ns = input.t_ns;
-  ExtractAndAssociate(input, &f, &r);
-
   // Motion model: constant body twist since the last frame with a pose (tracked, or predicted
   // while lost), so a new segment starts where the vehicle should be.
   const bool has_pose = segment_ >= 0;
   const double dt = has_pose ? (input.t_ns - last_.t_ns) * 1e-9 : 0.0;
   const SE3 predicted = has_pose ? last_.T_world_cam * motion_.Relative(dt) : SE3();
+  ExtractAndAssociate(input, predicted, &f, &r);
 
   // Lost (or nothing to track against yet): relocalise in the map when there is a database,
   // else start a segment where the motion model puts the camera (never in localize-only mode).
@@ -209,6 +262,7 @@ TrackResult Tracker::Track(const FrameInput& input, bool mapper_idle) {
   r.state = TrackingState::kOk;
   r.segment = segment_;
   r.T_world_cam = f.T_world_cam;
+  r.num_moving = static_cast<int>(std::count(f.moving.begin(), f.moving.end(), true));
   if (relocalised) {
     motion_ = lidar::CameraMotion{};  // the motion since the loss is unknown
     motion_known_ = false;
@@ -268,7 +322,7 @@ bool Tracker::Relocalise(FrameData* f, TrackResult* r) {
     map::PointMatchMap matched;
     map::AddKeyframeMatches(f->features, fv, *kf, *vocabulary_, options_.matcher.tight_distance,
                             options_.relocalise_ratio, &matched);
-    std::erase_if(matched, [&](const auto& m) { return f->movable[m.first]; });
+    std::erase_if(matched, [&](const auto& m) { return f->Excluded(m.first); });
     const map::PointMatches m = map::ResolveMatches(*map_, matched, f->bearing);
     if (m.size() < options_.relocalise_min_matches) continue;
     geometry::PnpOptions pnp;
@@ -307,13 +361,14 @@ void Tracker::ApplyMapCorrection(const std::map<map::KeyframeId, SE3>& T_new_old
   const SE3& d = it->second;
   last_.T_world_cam = d * last_.T_world_cam;
   for (Vec3& p : last_.p_world) p = d * p;
+  for (Vec3& p : last_.anchor) p = d * p;
 }
 
 bool Tracker::StartSegment(const FrameInput& input, FrameData* f, const SE3& T_world_cam,
                            TrackResult* r) {
   int usable = 0;
   for (int i = 0; i < f->size(); ++i) {
-    if (f->DepthPoint(i) && !f->movable[i]) ++usable;
+    if (f->DepthPoint(i) && !f->Excluded(i)) ++usable;
   }
   if (usable < options_.min_init_depth_points) return false;
   segment_ = next_segment_++;
@@ -352,7 +407,7 @@ int Tracker::TrackLastFrame(FrameData* f, const SE3& predicted) {
                                                pred, radius, options_.matcher);
     int count = 0;
     for (int i = 0; i < static_cast<int>(m.size()); ++i) {
-      if (m[i] >= 0 && !f->movable[m[i]]) ++count;
+      if (m[i] >= 0 && !f->movable[m[i]] && !last_.moving[i]) ++count;
     }
     return std::make_pair(m, count);
   };
@@ -360,7 +415,13 @@ int Tracker::TrackLastFrame(FrameData* f, const SE3& predicted) {
   if (count < 20) std::tie(m, count) = match(2 * options_.search_radius_px);
   for (int i = 0; i < static_cast<int>(m.size()); ++i) {
     const int j = m[i];
-    if (j < 0 || f->movable[j]) continue;
+    if (j < 0) continue;
+    // The track goes on: it keeps its anchor and, once it has moved, stays out.
+    f->anchor[j] = last_.anchor[i];
+    f->has_anchor[j] = last_.has_anchor[i];
+    f->moving[j] = last_.moving[i];
+    if (f->moving[j]) f->p_world[j] = last_.p_world[i];  // where to look for it next frame
+    if (f->Excluded(j)) continue;
     f->matched[j] = true;
     f->points[j] = last_.points[i];
     f->p_world[j] = last_.p_world[i];
@@ -452,7 +513,7 @@ int Tracker::TrackLocalMap(FrameData* f) {
     visible.push_back(v.id);
   }
   std::vector<bool> taken(f->size());
-  for (int i = 0; i < f->size(); ++i) taken[i] = f->matched[i] || f->movable[i];
+  for (int i = 0; i < f->size(); ++i) taken[i] = f->matched[i] || f->Excluded(i);
   const std::vector<int> m =
       features::MatchByProjection(f->features, *f->grid, extractor_, projected,
                                   options_.local_radius_px, options_.matcher, &taken);
@@ -465,11 +526,14 @@ int Tracker::TrackLocalMap(FrameData* f) {
   for (PointId id : tracked) visible.push_back(id);
   // Culling statistics; a map we only localise in stays exactly as loaded.
   if (!options_.localize_only) map_->IncreaseVisible(visible);
-  if (options_.localize_only) {
-    // The last frame's depth points were placed with the last pose: in a map that never gains
-    // keyframes they would carry that pose's error on (visual odometry drifting off the map;
-    // a 1.5 % focal error let it drift 16 m while "tracked"). With enough map points the pose
-    // comes from the map alone; the depth points only bridge frames where it has too few.
+  if (options_.localize_only || !options_.depth_points_always) {
+    // The last frame's depth points were placed with the last pose, so they carry its error on
+    // to the next frame, and a point on a vehicle creeping with the queue carries the
+    // vehicle's motion too (the KITTI clip's path came out 3 % short). In a map that never
+    // gains keyframes the chain is worse: a 1.5 % focal error let it drift 16 m while
+    // "tracked". With enough map points the pose comes from the map alone, as in ORB-SLAM3's
+    // SLAM mode (it makes such points only when localising); the depth points only bridge
+    // frames where the map has too few.
     if (MapInliers(*f) >= options_.min_inliers) {
       for (int i = 0; i < f->size(); ++i) {
         if (f->matched[i] && f->points[i] == kNoId) f->ClearMatch(i);
@@ -477,7 +541,14 @@ int Tracker::TrackLocalMap(FrameData* f) {
     }
   }
 
-  const int inliers = Optimise(f);
+  std::vector<std::pair<int, PointId>> map_matches;  // before Optimise drops the outliers
+  for (int i = 0; i < f->size(); ++i) {
+    if (f->matched[i] && f->points[i] != kNoId) map_matches.emplace_back(i, f->points[i]);
+  }
+  int inliers = Optimise(f);
+  if (inliers >= options_.min_inliers && CheckTrackMotion(f, map_matches) > 0) {
+    inliers = Optimise(f);
+  }
   std::vector<PointId> found;
   for (int i = 0; i < f->size(); ++i) {
     if (f->matched[i] && f->points[i] != kNoId) found.push_back(f->points[i]);
@@ -486,13 +557,67 @@ int Tracker::TrackLocalMap(FrameData* f) {
   return inliers;
 }
 
+bool Tracker::MovedOff(const FrameData& f, int i, const Vec3& p_world) const {
+  const std::optional<Vec3> p_cam = f.DepthPoint(i);
+  if (!p_cam) return false;
+  // The earlier point against the present one, both with their own noise (hence the 2): along
+  // the ray the depth's σ, across it the keypoint's pixel noise at this range, plus 2 cm for
+  // the poses' own error.
+  const Vec3 d = f.T_world_cam.Inverse() * p_world - *p_cam;
+  if (d.norm() < options_.moving_min_displacement_m) return false;
+  const Vec3 ray = p_cam->normalized();
+  const double along = d.dot(ray);
+  const double sigma_along = f.depth[i].sigma / std::max(ray.z(), 0.1);
+  const double sigma_across = std::hypot(
+      extractor_.SigmaOfLevel(f.features.keypoints[i].octave) * rad_per_px_ * p_cam->norm(), 0.02);
+  const double chi2 = along * along / (2 * sigma_along * sigma_along) +
+                      (d - along * ray).squaredNorm() / (2 * sigma_across * sigma_across);
+  return chi2 > options_.moving_chi2;
+}
+
+int Tracker::CheckTrackMotion(FrameData* f,
+                              const std::vector<std::pair<int, PointId>>& map_matches) {
+  int dropped_inliers = 0;
+  auto flag = [&](int i) {
+    f->moving[i] = true;
+    if (f->matched[i]) {
+      f->ClearMatch(i);
+      ++dropped_inliers;
+    }
+  };
+  if (options_.reject_moving) {
+    // A map point whose keypoint's present LiDAR point lies off it was made on something that
+    // has moved since: the keypoint's track is flagged and the point leaves the map.
+    std::vector<PointId> moved;
+    for (const auto& [i, id] : map_matches) {
+      if (f->moving[i]) continue;
+      if (!MovedOff(*f, i, f->p_world[i])) continue;  // p_world: the point when matched
+      flag(i);
+      moved.push_back(id);
+    }
+    if (!options_.localize_only) {
+      for (PointId id : moved) map_->ErasePoint(id);
+    }
+  }
+  for (int i = 0; i < f->size(); ++i) {
+    if (f->moving[i] || !f->DepthPoint(i)) continue;
+    if (!f->has_anchor[i]) {
+      f->anchor[i] = f->T_world_cam * *f->DepthPoint(i);
+      f->has_anchor[i] = true;
+    } else if (options_.reject_moving && MovedOff(*f, i, f->anchor[i])) {
+      flag(i);
+    }
+  }
+  return dropped_inliers;
+}
+
 bool Tracker::NeedKeyframe(const FrameData& f, bool mapper_idle) const {
   // ORB-SLAM3's RGB-D rule (REFERENCE §4) with LiDAR depth in place of stereo depth.
   int tracked = 0, close_tracked = 0, close_untracked = 0;
   for (int i = 0; i < f.size(); ++i) {
     const bool is_map_point = f.matched[i] && f.points[i] != kNoId;
     if (is_map_point) ++tracked;
-    if (f.depth[i].valid() && f.depth[i].depth < options_.close_depth_m && !f.movable[i]) {
+    if (f.depth[i].valid() && f.depth[i].depth < options_.close_depth_m && !f.Excluded(i)) {
       if (f.matched[i]) {
         ++close_tracked;
       } else {
@@ -522,6 +647,7 @@ map::KeyframeId Tracker::InsertKeyframe(const FrameInput& input, const FrameData
   kf.features = f.features;
   kf.bearing = f.bearing;
   kf.movable = f.movable;
+  for (int i = 0; i < f.size(); ++i) kf.movable[i] = f.Excluded(i);
   kf.points.assign(f.size(), kNoId);
   kf.depth.assign(f.size(), 0.0);
   kf.depth_sigma.assign(f.size(), 0.0);
@@ -533,7 +659,7 @@ map::KeyframeId Tracker::InsertKeyframe(const FrameInput& input, const FrameData
     }
     if (f.matched[i] && f.points[i] != kNoId) {
       kf.points[i] = f.points[i];
-    } else if (!f.movable[i]) {
+    } else if (!f.Excluded(i)) {
       if (auto p = f.DepthPoint(i)) fresh.push_back({i, f.T_world_cam * *p});
     }
   }
@@ -548,12 +674,20 @@ void Tracker::Remember(const FrameData& f) {
   last_.points.assign(f.size(), kNoId);
   last_.p_world.assign(f.size(), Vec3::Zero());
   last_.has_position.assign(f.size(), false);
+  last_.anchor = f.anchor;
+  last_.has_anchor = f.has_anchor;
+  last_.moving = f.moving;
   for (int i = 0; i < f.size(); ++i) {
-    if (f.matched[i]) {
+    if (f.moving[i]) {
+      // Only to find the track again in the next frame (TrackLastFrame keeps it out).
+      const std::optional<Vec3> p = f.DepthPoint(i);
+      last_.p_world[i] = p ? f.T_world_cam * *p : f.p_world[i];
+      last_.has_position[i] = true;
+    } else if (f.matched[i]) {
       last_.points[i] = f.points[i];
       last_.p_world[i] = f.p_world[i];
       last_.has_position[i] = true;
-    } else if (!f.movable[i]) {
+    } else if (!f.Excluded(i)) {
       // Depth points of the last frame anchor the next one even when they are not map points
       // (ORB-SLAM's visual-odometry points for RGB-D).
       if (auto p = f.DepthPoint(i)) {

@@ -30,6 +30,9 @@ struct FrameInput {
   int64_t t_ns = 0;
   cv::Mat image;         ///< 8-bit grey or BGR
   cv::Mat movable_mask;  ///< optional CV_8U, non-zero on objects of movable classes
+  /// The object layer's moving objects (Map::MovingObjects): their boxes, predicted to this
+  /// frame, keep keypoints and LiDAR points out (TrackingOptions::moving_box_margin_m).
+  std::vector<map::MovingObject> moving_objects;
 };
 
 enum class TrackingState {
@@ -56,6 +59,9 @@ struct TrackResult {
   geometry::SE3 T_ref_cam;
   map::KeyframeId new_keyframe = map::kNoId;  ///< set when this frame became a keyframe
   int num_features = 0, num_depth = 0, num_matches = 0, num_inliers = 0;
+  int num_moving =
+      0;  ///< keypoint tracks the motion check keeps out (TrackingOptions::reject_moving)
+  int num_in_moving_boxes = 0;  ///< keypoints kept out by the object layer's moving boxes
   StageTimes times;
   /// When this frame became a keyframe: its LiDAR points, camera frame, deskewed to the image
   /// time (the object front end detects objects in them). Empty otherwise.
@@ -107,9 +113,14 @@ class Tracker {
     std::vector<geometry::Vec3> p_world;  // per keypoint: matched map point or depth point
     std::vector<map::PointId> points;     // per keypoint: map point id or kNoId
     std::vector<bool> has_position;
+    std::vector<geometry::Vec3> anchor;  // per keypoint: its track's (FrameData::anchor)
+    std::vector<bool> has_anchor;
+    std::vector<bool> moving;
   };
 
-  void ExtractAndAssociate(const FrameInput& input, FrameData* f, TrackResult* r);
+  /// `predicted`: the motion model's pose, to place the moving objects' boxes in the camera.
+  void ExtractAndAssociate(const FrameInput& input, const geometry::SE3& predicted, FrameData* f,
+                           TrackResult* r);
   /// PnP against the best database candidates, confirmed by the local map; true when the frame
   /// is tracked again (f->T_world_cam, reference_ and segment_ set).
   bool Relocalise(FrameData* f, TrackResult* r);
@@ -120,6 +131,15 @@ class Tracker {
   int Optimise(FrameData* f);
   /// Matches (after Optimise: inliers) that are map points, not the last frame's depth points.
   static int MapInliers(const FrameData& f);
+  /// The motion check (TrackingOptions::reject_moving) after the pose is found: tracks whose
+  /// depth point lies off their anchor, or off the map point they were matched to
+  /// (`map_matches`: keypoint, point before the optimisation), are flagged moving and lose their
+  /// match, and such map points are erased; tracks with depth and no anchor yet get one.
+  /// Returns how many inlier matches it removed (the pose is then optimised again).
+  int CheckTrackMotion(FrameData* f, const std::vector<std::pair<int, map::PointId>>& map_matches);
+  /// Whether keypoint i's present LiDAR point (placed with f.T_world_cam) lies off `p_world`
+  /// beyond the noise of both (TrackingOptions::moving_chi2, moving_min_displacement_m).
+  bool MovedOff(const FrameData& f, int i, const geometry::Vec3& p_world) const;
   bool NeedKeyframe(const FrameData& f, bool mapper_idle) const;
   map::KeyframeId InsertKeyframe(const FrameInput& input, const FrameData& f);
   void Remember(const FrameData& f);
@@ -133,6 +153,7 @@ class Tracker {
   std::optional<lidar::LidarOptions> lidar_;
   TrackingOptions options_;
   map::Map* map_;
+  double rad_per_px_ = 1e-3;  // angle of one pixel at the image centre
   features::OrbExtractor extractor_;
   std::shared_ptr<const camera::VirtualPinhole> virtual_;
   lidar::DepthAssociator depth_;

@@ -42,6 +42,36 @@ struct TrackingOptions {
   /// Keypoints on masks of movable classes neither anchor tracking nor become map points
   /// (moving objects break the static-world assumption); needs masks with the frames.
   bool ignore_movable = true;
+  /// The last frame's LiDAR depth points (keypoints with depth that are no map points yet)
+  /// anchor the pose only while a frame has fewer than min_inliers map-point matches (false),
+  /// or in every frame (true: the tracker before issue 17, for ablations).
+  bool depth_points_always = false;
+  /// Motion check without a detector (issue 17): every keypoint track keeps the world point of
+  /// its first LiDAR depth (its anchor) for as long as it is matched frame to frame; once the
+  /// track's present depth point, placed with the tracked pose, lies off its anchor beyond
+  /// what the noise allows, the track is on something that moves and neither anchors tracking
+  /// nor becomes a map point again. A static point stays at its anchor however long the track.
+  bool reject_moving = true;
+  /// χ² (3 dof: depth and the two lateral directions) of present point against anchor above
+  /// which a track moves; 16.27 is χ²(3, 99.9 %), so about one static track in a thousand is
+  /// dropped per frame.
+  double moving_chi2 = 16.27;
+  /// ... and the displacement must exceed this (metres), so that the pose's own error at range
+  /// never flags static structure (a creeping vehicle passes it within a few frames).
+  double moving_min_displacement_m = 0.15;
+  /// Use the object layer's moving objects (FrameInput::moving_objects; `run --moving-boxes`).
+  /// Off by default: on the simulated queue they keep the convoy out (seed 101: ATE 0.30 m →
+  /// 0.03 m with the old tracker), but on the real KITTI clip the classical detector's boxes of
+  /// the creeping queue hid 65–85 % of the keypoints and tracking broke into 3 segments.
+  bool use_moving_boxes = false;
+  /// Each box of a moving object, moved to the
+  /// frame with the object's velocity and grown by this on every side (metres: the prediction's
+  /// and the box's error), keeps out the keypoints whose rays pass through it and the LiDAR
+  /// points inside it (so they give no depth either).
+  double moving_box_margin_m = 0.5;
+  /// Boxes of moving objects last seen longer ago than this many frames are not predicted any
+  /// more (an object that stopped or left would keep a box moving on without it).
+  int moving_box_max_age_frames = 20;
 
   void Check() const;
 };

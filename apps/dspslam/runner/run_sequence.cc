@@ -399,6 +399,8 @@ nlohmann::ordered_json StatsJson(const RunOutput& out) {
                          {"features", f.track.num_features},
                          {"depth", f.track.num_depth},
                          {"inliers", f.track.num_inliers},
+                         {"moving", f.track.num_moving},
+                         {"in_moving_boxes", f.track.num_in_moving_boxes},
                          {"keyframe", f.track.new_keyframe != map::kNoId},
                          {"ms", f.track.times.total_ms}});
   }

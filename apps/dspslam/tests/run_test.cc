@@ -182,23 +182,32 @@ TEST(RunSequence, FisheyePresetStartIsAccurateAndDeterministic) {
 // slow traffic, the path comes out short when the vehicles moving with the ego anchor tracking,
 // and not when the simulated detections' masks keep their keypoints out. Sync mode (the real
 // clip's figure), 8 s like the real clip; seed 1 (not one of the reporting seeds).
-TEST(RunSequence, QueueComesOutShortWithoutMovableMasksOnly) {
+// The queue carries a tracker along whose last-frame depth points anchor every frame: the path
+// came out short without masks (issue 17). With the depth points only bridging frames short of
+// map points and the motion check, it holds its length without any detector.
+TEST(RunSequence, QueueHoldsItsLengthWithoutMovableMasks) {
   const std::filesystem::path root = SimSequence("queue", 8.0, 1);
   std::unique_ptr<io::Sequence> seq = io::OpenSequence(root);
   const io::Trajectory& gt = *seq->info().groundtruth;
-  const auto ratio = [&](bool masks) {
+  const auto ratio = [&](bool masks, bool before_issue_17) {
     runner::RunOptions options;
     options.system.mode = system::RunMode::kSync;
     if (masks) options.movable_masks_dir = root / "detections" / "2d";
+    options.system.tracking.depth_points_always = before_issue_17;
+    options.system.tracking.reject_moving = !before_issue_17;
     const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
     const eval::TrajectoryReport r = eval::EvaluateTrajectory(gt, runner::TrackedTrajectory(out));
     return r.est_displacement_m / r.gt_displacement_m;
   };
-  const double with_masks = ratio(true), without = ratio(false);
-  std::printf("queue 8 s: start-to-end ratio %.4f with masks, %.4f without\n", with_masks, without);
+  const double with_masks = ratio(true, false), without = ratio(false, false);
+  const double before = ratio(false, true);
+  std::printf(
+      "queue 8 s: start-to-end ratio %.4f with masks, %.4f without, %.4f without and "
+      "with the tracker before issue 17\n",
+      with_masks, without, before);
   EXPECT_NEAR(with_masks, 1.0, 0.03);
-  EXPECT_LT(without, 0.95);
-  EXPECT_LT(without, with_masks - 0.1);
+  EXPECT_NEAR(without, 1.0, 0.03);
+  EXPECT_LT(before, 0.95);  // what the change is for: the old tracker is carried along
 }
 
 // Loop closing on the loop preset (420 m, ends where it started) at realism 1, seed 1 (the seed
@@ -295,7 +304,7 @@ TEST(RunSequence, LostTrackingStartsANewSegment) {
   const int64_t offset_ns = std::llround(seq->info().settings.lidar->time_offset_s * 1e9);
   std::optional<io::CameraFrame> pending;  // frames wait for the scan that covers them
   auto feed = [&] {
-    tracking::FrameInput in{pending->index, pending->t_ns, pending->image, {}};
+    tracking::FrameInput in{pending->index, pending->t_ns, pending->image, {}, {}};
     if (in.index >= 20 && in.index < 25)
       in.image = cv::Mat::zeros(in.image.size(), in.image.type());
     sys.AddFrame(std::move(in));
@@ -531,7 +540,7 @@ TEST(RunOutputs, KittiTrajectoryHasOneLinePerInputFrame) {
   EXPECT_TRUE(runner::PerFrameTrajectory(out).empty());  // nothing tracked: nothing to write
 }
 
-// The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~5 m forward.
+// The real frames: a slow traffic queue under a bridge, many moving vehicles, ego ~8 m forward.
 TEST(RunSequence, KittiRawMatchesLidarOdometry) {
   DSPSLAM_SHARED_DATA_OR_SKIP(root, "kitti_raw_0052_78");
   std::unique_ptr<io::Sequence> seq = io::OpenKittiRaw(root);
@@ -565,8 +574,10 @@ TEST(RunSequence, KittiRawMatchesLidarOdometry) {
               slam_cam.back().translation().x(), slam_cam.back().translation().y(),
               slam_cam.back().translation().z(), lidar_cam.back().translation().x(),
               lidar_cam.back().translation().y(), lidar_cam.back().translation().z());
-  EXPECT_NEAR(slam_length, lidar_length, 0.1 * lidar_length);
-  EXPECT_LT(end_error, 0.3);
+  // Issue 17: the end point within 0.1 m of the LiDAR's, the path within 2 % (it was 0.275 m and
+  // 4 % before the tracker kept the queue's moving vehicles out).
+  EXPECT_NEAR(slam_length, lidar_length, 0.02 * lidar_length);
+  EXPECT_LT(end_error, 0.1);
 }
 
 }  // namespace
