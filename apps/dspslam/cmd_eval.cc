@@ -315,6 +315,7 @@ void AddEvalCommands(CLI::App& app) {
 
   AddEvalObjectsCommand(eval);
   AddEvalLoopsCommand(eval);
+  AddEvalDetectionsCommand(eval);
 }
 
 }  // namespace dspslam::cli

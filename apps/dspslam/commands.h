@@ -19,6 +19,11 @@ void AddEvalCommands(CLI::App& app);
 /// `dspslam eval loops ...` (cmd_eval_loops.cc), registered by AddEvalCommands.
 void AddEvalLoopsCommand(CLI::App* eval);
 
+/// `dspslam eval detections --gt DIR --est DIR` (cmd_detect.cc), registered by AddEvalCommands.
+void AddEvalDetectionsCommand(CLI::App* eval);
+/// `dspslam detect --sequence DIR | --kitti-raw DIR ... --out DIR`: the 3D detector alone.
+void AddDetectCommand(CLI::App& app);
+
 /// `dspslam run --sequence DIR | --kitti-raw DIR | --kitti-odometry DIR --out DIR`: SLAM.
 void AddRunCommand(CLI::App& app);
 

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   app.parse_complete_callback([&] { dspslam::core::SetupLogging(log_level); });
 
   dspslam::cli::AddRunCommand(app);
+  dspslam::cli::AddDetectCommand(app);
   dspslam::cli::AddEvalCommands(app);
   dspslam::cli::AddSimCommand(app);
   dspslam::cli::AddShapeCommands(app);

@@ -55,12 +55,31 @@ std::vector<geometry::Vec2> Detection3D::FootprintCorners() const {
   return {c + ex + ey, c - ex + ey, c - ex - ey, c + ex - ey};
 }
 
-double BevIoU(const Detection3D& a, const Detection3D& b) {
+// The footprints' intersection area; 0 when either footprint is empty.
+static double FootprintIntersection(const Detection3D& a, const Detection3D& b) {
   const Polygon pa = a.FootprintCorners(), pb = b.FootprintCorners();
-  const double area_a = std::abs(Area(pa)), area_b = std::abs(Area(pb));
+  if (std::abs(Area(pa)) <= 0 || std::abs(Area(pb)) <= 0) return 0.0;
+  return std::abs(Area(ClipConvex(pa, pb)));
+}
+
+double BevIoU(const Detection3D& a, const Detection3D& b) {
+  const double area_a = a.dimensions.x() * a.dimensions.y();
+  const double area_b = b.dimensions.x() * b.dimensions.y();
   if (area_a <= 0 || area_b <= 0) return 0.0;
-  const double inter = std::abs(Area(ClipConvex(pa, pb)));
+  const double inter = FootprintIntersection(a, b);
   return inter / (area_a + area_b - inter);
+}
+
+double Iou3D(const Detection3D& a, const Detection3D& b) {
+  const double vol_a = a.dimensions.prod(), vol_b = b.dimensions.prod();
+  if (vol_a <= 0 || vol_b <= 0) return 0.0;
+  const double top =
+      std::min(a.centre.z() + 0.5 * a.dimensions.z(), b.centre.z() + 0.5 * b.dimensions.z());
+  const double bottom =
+      std::max(a.centre.z() - 0.5 * a.dimensions.z(), b.centre.z() - 0.5 * b.dimensions.z());
+  if (top <= bottom) return 0.0;
+  const double inter = FootprintIntersection(a, b) * (top - bottom);
+  return inter / (vol_a + vol_b - inter);
 }
 
 }  // namespace dspslam::detect

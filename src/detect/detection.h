@@ -40,6 +40,9 @@ struct Detection3D {
 /// Intersection over union of two boxes' footprints seen from above (bird's eye view), in
 /// [0, 1]; 0 when either footprint is empty.
 double BevIoU(const Detection3D& a, const Detection3D& b);
+/// Intersection over union of the two boxes' volumes (footprint overlap × height overlap; the
+/// boxes turn about z only), in [0, 1]; 0 when either box is empty.
+double Iou3D(const Detection3D& a, const Detection3D& b);
 
 struct FrameDetections {
   int frame_index = 0;

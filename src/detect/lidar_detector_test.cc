@@ -246,6 +246,23 @@ TEST(BevIoU, KnownOverlaps) {
   EXPECT_EQ(BevIoU(a, b), 0.0);
 }
 
+TEST(Iou3D, FootprintTimesHeightOverlap) {
+  Detection3D a;
+  a.dimensions = Vec3(2, 2, 2);
+  Detection3D b = a;
+  EXPECT_NEAR(Iou3D(a, b), 1.0, 1e-12);
+  b.centre = Vec3(1, 0, 0);  // half the footprint, all the height: 4 / (8 + 8 − 4)
+  EXPECT_NEAR(Iou3D(a, b), 1.0 / 3.0, 1e-12);
+  b.centre = Vec3(1, 0, 1);  // and half the height: 2 / (8 + 8 − 2)
+  EXPECT_NEAR(Iou3D(a, b), 2.0 / 14.0, 1e-12);
+  EXPECT_NEAR(BevIoU(a, b), 1.0 / 3.0, 1e-12);  // the bird's eye view ignores the height
+  b.centre = Vec3(0, 0, 2.5);                   // above it: no volume in common
+  EXPECT_EQ(Iou3D(a, b), 0.0);
+  b.centre = Vec3::Zero();
+  b.dimensions = Vec3(2, 2, 0);
+  EXPECT_EQ(Iou3D(a, b), 0.0);
+}
+
 TEST(LidarDetectorOptions, CheckNamesTheField) {
   LidarDetectorOptions o;
   EXPECT_NO_THROW(o.Check());

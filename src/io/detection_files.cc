@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -396,6 +398,54 @@ std::optional<std::string> KittiTypeToClass(std::string_view type) {
     return std::string(type);
   }
   return std::nullopt;
+}
+
+std::string KittiTypeName(std::string_view cls) {
+  if (cls == "car") return "Car";
+  if (cls == "pedestrian") return "Pedestrian";
+  if (cls == "motorcycle") return "Cyclist";
+  if (cls == "bus") return "Truck";
+  return std::string(cls);
+}
+
+void WriteKittiLabels(const fs::path& path, const std::vector<detect::Detection3D>& boxes,
+                      const geometry::SE3& T_cam_lidar, const camera::CameraModel& camera) {
+  std::string text;
+  for (const detect::Detection3D& d : boxes) {
+    const geometry::Vec3 centre_cam = T_cam_lidar * d.centre;
+    if (centre_cam.z() <= 0) continue;
+    // The inverse of KittiBoxToLidar: forward axis → ry, centre → bottom centre.
+    const geometry::Vec3 forward_cam =
+        T_cam_lidar.rotation() * geometry::Vec3(std::cos(d.yaw), std::sin(d.yaw), 0.0);
+    const double ry = std::atan2(-forward_cam.z(), forward_cam.x());
+    const double l = d.dimensions.x(), w = d.dimensions.y(), h = d.dimensions.z();
+    const geometry::Vec3 location = centre_cam + geometry::Vec3(0.0, 0.5 * h, 0.0);
+    double x1 = std::numeric_limits<double>::infinity(), y1 = x1, x2 = -x1, y2 = -x1;
+    bool seen = false;
+    for (const geometry::Vec2& c : d.FootprintCorners()) {
+      for (double dz : {-0.5 * h, 0.5 * h}) {
+        const geometry::Vec3 p_lidar(c.x(), c.y(), d.centre.z() + dz);
+        const std::optional<geometry::Vec2> uv = camera.Project(T_cam_lidar * p_lidar);
+        if (!uv) continue;
+        seen = seen || camera.InImage(*uv);
+        x1 = std::min(x1, uv->x()), y1 = std::min(y1, uv->y());
+        x2 = std::max(x2, uv->x()), y2 = std::max(y2, uv->y());
+      }
+    }
+    if (!seen) continue;
+    const double w_img = camera.width() - 1.0, h_img = camera.height() - 1.0;
+    double alpha = ry - std::atan2(location.x(), location.z());
+    alpha = std::remainder(alpha, 2 * std::numbers::pi);
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "%s 0.00 0 %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.4f\n",
+                  KittiTypeName(d.cls).c_str(), alpha, std::clamp(x1, 0.0, w_img),
+                  std::clamp(y1, 0.0, h_img), std::clamp(x2, 0.0, w_img),
+                  std::clamp(y2, 0.0, h_img), h, w, l, location.x(), location.y(), location.z(),
+                  std::remainder(ry, 2 * std::numbers::pi), d.score);
+    text += line;
+  }
+  core::WriteFileAtomically(path, [&](std::ostream& out) { out << text; });
 }
 
 detect::Detection3D KittiBoxToLidar(const geometry::Vec3& location_cam, double h, double w,

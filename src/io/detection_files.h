@@ -11,6 +11,7 @@
 #include <string_view>
 #include <vector>
 
+#include "camera/camera_model.h"
 #include "detect/detection.h"
 #include "geometry/se3.h"
 
@@ -42,6 +43,20 @@ std::vector<detect::Detection3D> ReadDetections3D(
 void WriteDetections3D(const std::filesystem::path& path,
                        const std::vector<detect::Detection3D>& detections, int scan = -1,
                        int64_t t_ns = -1);
+
+/// Writes 3D boxes (LiDAR frame) as a KITTI label file, the camera frame of T_cam_lidar: one
+/// line `Type 0.00 0 alpha x1 y1 x2 y2 h w l x y z ry score` per box (Type by KittiTypeName,
+/// location = bottom centre, alpha = ry − atan2(x, z), the 2D box around the projected corners
+/// clipped to the image). Boxes whose centre is not in front of the camera or none of whose
+/// corners lands in the image are left out (KITTI labels what the camera sees). Reads back with
+/// ReadDetections3D. Atomic.
+void WriteKittiLabels(const std::filesystem::path& path,
+                      const std::vector<detect::Detection3D>& boxes,
+                      const geometry::SE3& T_cam_lidar, const camera::CameraModel& camera);
+
+/// The KITTI type a class is written as: car → Car, pedestrian → Pedestrian, motorcycle →
+/// Cyclist, bus → Truck (so KittiTypeToClass reads each back); other classes as they are.
+std::string KittiTypeName(std::string_view cls);
 
 /// Our class for a KITTI object type: Car, Van → car; Truck, Tram → bus; Pedestrian,
 /// Person_sitting → pedestrian; Cyclist → motorcycle; our own names pass through; DontCare and

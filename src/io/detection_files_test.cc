@@ -246,6 +246,31 @@ TEST(Detections3D, KittiBoxHandComputed) {
               std::numbers::pi, 1e-12);
 }
 
+TEST(Detections3D, KittiLabelsWrittenReadBack) {
+  testing::TempDir dir;
+  camera::CameraOptions c;
+  c.width = 1242, c.height = 375, c.fx = c.fy = 721.5, c.cx = 609.6, c.cy = 172.9;
+  const std::unique_ptr<camera::CameraModel> camera = camera::MakeCamera(c);
+  const SE3 T_cam_lidar = KittiLikeTCamLidar(0.05);
+  std::vector<detect::Detection3D> boxes(4);
+  boxes[0] = {"car", 0.9, Vec3(12, 2, -0.9), Vec3(4.2, 1.8, 1.5), 0.4, 0};
+  boxes[1] = {"bus", 0.7, Vec3(25, -4, -0.2), Vec3(11, 2.5, 3.1), -2.9, 0};
+  boxes[2] = {"motorcycle", 0.6, Vec3(8, -1, -0.9), Vec3(2, 0.8, 1.6), 1.6, 0};
+  boxes[3] = {"car", 0.8, Vec3(-10, 0, -0.9), Vec3(4, 1.8, 1.5), 0, 0};  // behind the camera
+  WriteKittiLabels(dir / "000000.txt", boxes, T_cam_lidar, *camera);
+  const std::vector<detect::Detection3D> back = ReadDetections3D(dir / "000000.txt", T_cam_lidar);
+  ASSERT_EQ(back.size(), 3u);  // the one behind is not in the camera's labels
+  for (int k = 0; k < 3; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_EQ(back[k].cls, boxes[k].cls);
+    EXPECT_LT((back[k].centre - boxes[k].centre).norm(), 0.02);  // 2 decimals per coordinate
+    EXPECT_NEAR(std::remainder(back[k].yaw - boxes[k].yaw, 2 * std::numbers::pi), 0.0, 0.01);
+    EXPECT_LT((back[k].dimensions - boxes[k].dimensions).norm(), 0.01);
+    EXPECT_NEAR(back[k].score, boxes[k].score, 1e-4);
+    EXPECT_GT(BevIoU(back[k], boxes[k]), 0.98);
+  }
+}
+
 TEST(Detections3D, KittiCornersMatchBothWays) {
   for (double extra : {0.0, 0.3, -1.1}) {
     for (double ry : {0.0, 0.7, -2.4, 3.1}) {

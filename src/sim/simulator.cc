@@ -301,6 +301,7 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
   if (oo.detections) {
     fs::create_directories(root / "detections" / "2d", ec);
     if (lidar_) fs::create_directories(root / "detections" / "3d", ec);
+    if (lidar_) fs::create_directories(root / "groundtruth" / "boxes_3d", ec);
   }
   if (ec) core::ThrowInputError(root.string(), "cannot create folders: " + ec.message());
 
@@ -397,6 +398,13 @@ SimSummary Simulator::Run(const fs::path& out, const ProgressCallback& progress)
                                        Hash(options_.seed, 0xde8, static_cast<uint64_t>(index)));
             WriteDetections3D(root / "detections" / "3d" / Numbered(index, ".json"), index,
                               scan->t_ns, dets);
+            // The true boxes of the objects the scan sees (as many points as the simulated
+            // detector needs, no noise, no misses): what `dspslam eval detections` scores.
+            DetectorOptions truth;
+            truth.min_points_3d = options_.detector.min_points_3d;
+            truth.score_noise = 0.0;
+            WriteDetections3D(root / "groundtruth" / "boxes_3d" / Numbered(index, ".json"), index,
+                              scan->t_ns, Detect3D(*labels, objects_, T_lidar_obj, truth, 0));
           }
           lidar_traj.push_back({scan->t_ns, T_world_lidar});
           sample_ns.push_back(scan->t_ns);

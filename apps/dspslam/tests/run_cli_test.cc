@@ -156,6 +156,49 @@ TEST_F(RunCli, DetectionsOfUnknownClassesAreCountedAndReported) {
   EXPECT_EQ(stats["unknown_detection_classes"]["van"].get<int>(), renamed);
 }
 
+// `dspslam detect` then `dspslam eval detections` against the simulator's true boxes: the KITTI
+// labels read back to the same scores as the JSON, the simulated detector (noise, misses) is
+// scored near its settings, and the classical detector finds the cars (issue 17).
+TEST_F(RunCli, DetectWritesLabelsThatEvalDetectionsScores) {
+  const fs::path det = dir_ / "det";
+  ASSERT_EQ(Run("detect --sequence " + Quote(Sequence().string()) + " --out " +
+                Quote(det.string()) + " --quiet"),
+            0)
+      << Err();
+  const int scans = Lines(Sequence() / "lidar" / "timestamps.txt");
+  int json_files = 0, label_files = 0;
+  for (const auto& e : fs::directory_iterator(det / "3d")) json_files += e.is_regular_file();
+  for (const auto& e : fs::directory_iterator(det / "label_2")) label_files += e.is_regular_file();
+  EXPECT_EQ(json_files, scans);
+  EXPECT_EQ(label_files, scans);
+  const fs::path truth = Sequence() / "groundtruth" / "boxes_3d";
+  const auto score = [&](const fs::path& est, const std::string& extra) {
+    const fs::path json = dir_ / "eval.json";
+    EXPECT_EQ(Run("eval detections --gt " + Quote(truth.string()) + " --est " +
+                  Quote(est.string()) + " --json " + Quote(json.string()) + extra),
+              0)
+        << Err();
+    return nlohmann::json::parse(ReadText(json))["classes"];
+  };
+  const nlohmann::json classical = score(det / "3d", "");
+  EXPECT_GE(classical["car"]["bev_0.50"]["recall"].get<double>(), 0.8);
+  EXPECT_GE(classical["car"]["bev_0.50"]["ap"].get<double>(), 0.7);
+  // The camera-frame labels, read with the sequence's calibration, score like the JSON but for
+  // the boxes the camera does not see (left out of KITTI labels): no more true positives.
+  const nlohmann::json labels = score(det / "label_2", " --sequence " + Quote(Sequence().string()));
+  EXPECT_LE(labels["car"]["bev_0.50"]["tp"].get<int>(),
+            classical["car"]["bev_0.50"]["tp"].get<int>());
+  EXPECT_GT(labels["car"]["bev_0.50"]["tp"].get<int>(), 0);
+  const nlohmann::json simulated = score(Sequence() / "detections" / "3d", "");
+  EXPECT_GE(simulated["car"]["bev_0.50"]["recall"].get<double>(), 0.85);
+  EXPECT_GE(simulated["car"]["bev_0.50"]["precision"].get<double>(), 0.9);
+  EXPECT_LT(simulated["car"]["yaw"]["axis_error_median_deg"].get<double>(), 5.0);
+  EXPECT_EQ(Run("eval detections --gt " + Quote(truth.string()) + " --est " +
+                Quote((dir_ / "nothing").string())),
+            2);
+  EXPECT_THAT(Err(), HasSubstr("not a folder"));
+}
+
 // SIGINT and SIGTERM stop the feeding; what was fed is written, marked incomplete. kill -9
 // mid-run leaves the previous result as it was.
 TEST_F(RunCli, SignalsStopCleanlyAndKillLeavesThePreviousResult) {
