@@ -64,6 +64,7 @@ struct DetectArgs {
   SequenceArgs input;
   std::string out;
   int every = 1;
+  std::string traffic_side = "right";
   bool quiet = false;
 };
 
@@ -77,7 +78,13 @@ void RunDetect(const DetectArgs& args) {
   const fs::path out = args.out;
   const std::unique_ptr<camera::CameraModel> camera = camera::MakeCamera(info.settings.camera);
   const geometry::SE3 T_cam_lidar = info.settings.lidar->T_cam_lidar;
-  const detect::LidarDetector detector;
+  detect::LidarDetectorOptions options;
+  const std::optional<detect::TrafficSide> side = detect::ParseTrafficSide(args.traffic_side);
+  if (!side) {
+    core::ThrowInputError("--traffic-side " + args.traffic_side, "expected right, left or none");
+  }
+  options.traffic_side = *side;
+  const detect::LidarDetector detector(options);
   ProgressLine progress;
   core::Timer timer;
   int scans = 0, boxes = 0;
@@ -221,6 +228,10 @@ void AddDetectCommand(CLI::App& app) {
   cmd->add_option("--out", args->out, "folder for 3d/<scan>.json and label_2/<scan>.txt")
       ->required();
   cmd->add_option("--every", args->every, "every N-th scan only")->capture_default_str();
+  cmd->add_option("--traffic-side", args->traffic_side,
+                  "right, left or none: vehicles beyond the road's centre line face the other "
+                  "way (the settings key Objects.traffic_side for `run`)")
+      ->capture_default_str();
   cmd->add_flag("--quiet", args->quiet, "no progress line");
   cmd->footer(
       "Boxes are written per scan: 3d/<scan>.json in the LiDAR frame (the simulator's\n"

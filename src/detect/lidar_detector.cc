@@ -160,6 +160,25 @@ std::vector<ClassSizePrior> DefaultClassSizePriors() {
   };
 }
 
+std::string_view ToString(TrafficSide side) {
+  switch (side) {
+    case TrafficSide::kRight:
+      return "right";
+    case TrafficSide::kLeft:
+      return "left";
+    case TrafficSide::kNone:
+      return "none";
+  }
+  return "?";
+}
+
+std::optional<TrafficSide> ParseTrafficSide(std::string_view name) {
+  for (TrafficSide s : {TrafficSide::kRight, TrafficSide::kLeft, TrafficSide::kNone}) {
+    if (name == ToString(s)) return s;
+  }
+  return std::nullopt;
+}
+
 void LidarDetectorOptions::Check() const {
   auto require = [](bool ok, const std::string& what) {
     if (!ok) throw std::invalid_argument("LidarDetectorOptions: " + what);
@@ -169,6 +188,7 @@ void LidarDetectorOptions::Check() const {
   require(ground_seed_cell > 0, "ground_seed_cell must be > 0");
   require(ransac_iterations >= 1, "ransac_iterations must be >= 1");
   require(ransac_threshold > 0, "ransac_threshold must be > 0");
+  require(oncoming_offset_m >= 0, "oncoming_offset_m must be >= 0");
   require(max_ground_slope_deg > 0 && max_ground_slope_deg < 90,
           "max_ground_slope_deg must be in (0, 90)");
   require(ground_threshold > 0, "ground_threshold must be > 0");
@@ -707,7 +727,16 @@ std::vector<Detection3D> LidarDetector::Detect(const std::vector<Vec3>& input,
         plane.a * centre_xy.x() + plane.b * centre_xy.y() + plane.c + ground_offset;
     d.centre = Vec3(centre_xy.x(), centre_xy.y(), z_bottom + 0.5 * h);
     d.dimensions = Vec3(l, w, h);
-    d.yaw = HalfTurn(length_on_axis1 ? r.theta : r.theta + 0.5 * kPi);
+    d.yaw = HalfTurn(length_on_axis1 ? r.theta : r.theta + 0.5 * kPi);  // faces away
+    // LidarDetectorOptions::traffic_side: a vehicle along the heading on the far side of the
+    // road's centre line is oncoming (or parked facing that way).
+    const double side = options_.traffic_side == TrafficSide::kRight  ? 1.0
+                        : options_.traffic_side == TrafficSide::kLeft ? -1.0
+                                                                      : 0.0;
+    if (side != 0 && p.cls != "pedestrian" && std::abs(d.yaw) < 0.25 * kPi &&
+        side * centre_xy.y() > options_.oncoming_offset_m) {
+      d.yaw = std::remainder(d.yaw + kPi, 2 * kPi);
+    }
     out.push_back(std::move(d));
   }
   std::stable_sort(out.begin(), out.end(),

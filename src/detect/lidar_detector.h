@@ -69,6 +69,12 @@ struct ClassSizePrior {
 /// nearest shape).
 std::vector<ClassSizePrior> DefaultClassSizePriors();
 
+/// Which side of the road traffic keeps to: tells a vehicle's front from its back, which one
+/// scan does not show (LidarDetectorOptions::traffic_side).
+enum class TrafficSide { kRight, kLeft, kNone };
+std::string_view ToString(TrafficSide side);
+std::optional<TrafficSide> ParseTrafficSide(std::string_view name);  ///< right, left, none
+
 struct LidarDetectorOptions {
   // Input.
   double min_range = 2.0;   ///< m, horizontal: closer points are the ego vehicle or too near
@@ -137,6 +143,14 @@ struct LidarDetectorOptions {
   // 2D mask vote (step 5).
   double mask_vote_weight = 0.5;  ///< score = (1 − w) · size score + w · mask share of the class
   int mask_vote_min_points = 5;   ///< the vote needs this many cluster points in the image
+
+  // Heading. The L-shape gives a vehicle's axis, not which end is its front. On a road along
+  // the sensor's heading (x forward, y left) vehicles keep to their side: with right-hand
+  // traffic the ones left of the road's centre line, oncoming_offset_m left of the sensor (the
+  // ego in the right lane), face the other way; with left-hand traffic, mirrored. Boxes across
+  // the heading, and pedestrians, keep the front the fit gave (facing away from the sensor).
+  TrafficSide traffic_side = TrafficSide::kRight;
+  double oncoming_offset_m = 1.75;  ///< m: half a lane, the centre line from the ego's lane
 
   /// Throws std::invalid_argument naming the first bad field.
   void Check() const;

@@ -285,6 +285,11 @@ std::optional<objects::ObjectsOptions> ParseObjects(YamlFile& y) {
     o.fixed_radius_m = *v;
   }
   if (auto v = Flag(y, "Objects.second_pass")) o.second_pass = *v;
+  if (auto v = y.String("Objects.traffic_side")) {
+    const auto side = detect::ParseTrafficSide(*v);
+    if (!side) y.Fail("Objects.traffic_side", "got \"" + *v + "\", expected \"right\", \"left\" or \"none\"");
+    o.traffic_side = *side;
+  }
 
   // The Class.<name>.* blocks, in file order.
   std::vector<std::string> blocks;
@@ -440,7 +445,8 @@ std::string FormatSettings(const Settings& s, const std::string& extra) {
       << "Objects.matching: \"" << objects::ToString(ob.matching) << "\"\n"
       << "Objects.association: \"" << objects::ToString(ob.association) << "\"\n"
       << "Objects.fixed_radius: " << FormatDouble(ob.fixed_radius_m) << "\n"
-      << "Objects.second_pass: " << (ob.second_pass ? 1 : 0) << "\n";
+      << "Objects.second_pass: " << (ob.second_pass ? 1 : 0) << "\n"
+      << "Objects.traffic_side: \"" << detect::ToString(ob.traffic_side) << "\"\n";
     for (const auto& c : ob.classes) {
       const std::string p = "Class." + c.name + ".";
       o << "\n"

@@ -406,6 +406,7 @@ TEST(SettingsObjects, RoundTripBitExact) {
   o.association = objects::AssociationMode::kFixedRadius;
   o.fixed_radius_m = 5.0 + 1e-12;
   o.second_pass = false;
+  o.traffic_side = detect::TrafficSide::kLeft;
   o.classes[0].tau_2d = 1.0 / 3.0;  // digits a %g-style writer would lose
   o.classes[0].point_ratio = 0.1 + 0.2;
   o.classes[1].length_m = 12.000000000000002;
@@ -486,6 +487,7 @@ TEST(SettingsObjects, ClassListSelectsAndOrders) {
                                 "Objects.association: \"fixed_radius\"\n"
                                 "Objects.fixed_radius: 4.0\n"
                                 "Objects.second_pass: 0\n"
+                                "Objects.traffic_side: \"left\"\n"
                                 "Objects.enabled: 1\n");
   const Settings s = ReadSettings(dir / "s.yaml");
   ASSERT_TRUE(s.objects.has_value());
@@ -495,6 +497,7 @@ TEST(SettingsObjects, ClassListSelectsAndOrders) {
   EXPECT_EQ(s.objects->association, objects::AssociationMode::kFixedRadius);
   EXPECT_EQ(s.objects->fixed_radius_m, 4.0);
   EXPECT_FALSE(s.objects->second_pass);
+  EXPECT_EQ(s.objects->traffic_side, detect::TrafficSide::kLeft);
   EXPECT_TRUE(s.objects->enabled);
 }
 
@@ -505,6 +508,7 @@ Objects.matching: "global_greedy"
 Objects.association: "class_radius"
 Objects.fixed_radius: 5.0
 Objects.second_pass: 1
+Objects.traffic_side: "right"
 Class.car.tau_2d: 0.5
 Class.car.min_points_associate: 25
 Class.car.min_points_create: 50
@@ -558,6 +562,8 @@ INSTANTIATE_TEST_SUITE_P(
                         "Objects.fixed_radius", "expected a number > 0"},
         BadObjectsValue{"second_pass_text", "Objects.second_pass: 1",
                         "Objects.second_pass: \"yes\"", "Objects.second_pass", "\"yes\""},
+        BadObjectsValue{"traffic_side_word", "Objects.traffic_side: \"right\"",
+                        "Objects.traffic_side: \"up\"", "Objects.traffic_side", "\"up\""},
         BadObjectsValue{"tau_above_one", "Class.car.tau_2d: 0.5", "Class.car.tau_2d: 1.5",
                         "Class.car.tau_2d", "got 1.5"},
         BadObjectsValue{"tau_3d_negative", "Class.car.tau_2d: 0.5", "Class.car.tau_3d: -0.5",

@@ -46,7 +46,11 @@ ObjectFrontEnd::ObjectFrontEnd(std::shared_ptr<const camera::CameraModel> camera
       registry_(std::move(objects)),
       options_(options),
       map_(map),
-      detector_(options.detector),
+      detector_([&] {
+        detect::LidarDetectorOptions d = options.detector;
+        d.traffic_side = registry_.options().traffic_side;
+        return d;
+      }()),
       pool_(options.pool) {
   options_.Check();
   // Fisheye masks are rectified into virtual pinholes before the points are projected there

@@ -12,6 +12,8 @@
 #include <string_view>
 #include <vector>
 
+#include "detect/lidar_detector.h"
+
 namespace dspslam::objects {
 
 /// One object class.
@@ -59,6 +61,10 @@ struct ObjectsOptions {
   AssociationMode association = AssociationMode::kClassRadius;  ///< map association radius
   double fixed_radius_m = 5.0;  ///< the radius of kFixedRadius (DSP-SLAM: 5 m), > 0
   bool second_pass = true;      ///< second association pass over the whole map before creating
+  /// Which side traffic keeps to: the classical detector's front / back of the vehicles it
+  /// finds (detect::LidarDetectorOptions::traffic_side). Objects.traffic_side: "right", "left"
+  /// or "none".
+  detect::TrafficSide traffic_side = detect::TrafficSide::kRight;
 
   /// The class called `name`, or nullptr.
   const ClassOptions* FindClass(std::string_view name) const;
