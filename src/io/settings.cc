@@ -287,7 +287,9 @@ std::optional<objects::ObjectsOptions> ParseObjects(YamlFile& y) {
   if (auto v = Flag(y, "Objects.second_pass")) o.second_pass = *v;
   if (auto v = y.String("Objects.traffic_side")) {
     const auto side = detect::ParseTrafficSide(*v);
-    if (!side) y.Fail("Objects.traffic_side", "got \"" + *v + "\", expected \"right\", \"left\" or \"none\"");
+    if (!side)
+      y.Fail("Objects.traffic_side",
+             "got \"" + *v + "\", expected \"right\", \"left\" or \"none\"");
     o.traffic_side = *side;
   }
 
