@@ -45,7 +45,7 @@ struct RunArgs {
   bool no_movable_masks = false;
   bool no_motion_check = false;
   bool moving_boxes = false;
-  std::string depth_points = "bridge";
+  std::string depth_points = "weighted";
   int camera = -1;
   std::string segmenter;
   std::vector<std::string> segmenter_classes;
@@ -147,9 +147,12 @@ void Run(const RunArgs& args) {
   options.system.tracking.reject_moving = !args.no_motion_check;
   options.system.tracking.use_moving_boxes = args.moving_boxes;
   if (args.depth_points == "always") {
-    options.system.tracking.depth_points_always = true;
-  } else if (args.depth_points != "bridge") {
-    core::ThrowInputError("--depth-points " + args.depth_points, "expected bridge or always");
+    options.system.tracking.depth_point_sigma_scale = 1.0;
+  } else if (args.depth_points == "bridge") {
+    options.system.tracking.depth_point_sigma_scale = 0.0;
+  } else if (args.depth_points != "weighted") {
+    core::ThrowInputError("--depth-points " + args.depth_points,
+                          "expected weighted, bridge or always");
   }
   if (args.objects || settings.objects) {
     options.system.objects = settings.objects ? *settings.objects : objects::ObjectsOptions{};
@@ -434,8 +437,9 @@ void AddRunCommand(CLI::App& app) {
                 "each frame, keep keypoints and LiDAR depth out of tracking (off by default: "
                 "docs/slam.md)");
   cmd->add_option("--depth-points", args->depth_points,
-                  "the last frame's LiDAR depth points in tracking: bridge (only in frames with "
-                  "too few map points, as ORB-SLAM3) or always (the tracker before 2026-12-24)")
+                  "the last frame's LiDAR depth points in frames with enough map points: weighted "
+                  "(their noise counted 4 times larger), bridge (left out, as ORB-SLAM3) or always "
+                  "(in full: the tracker before 2026-12-24)")
       ->capture_default_str();
   cmd->add_option("--segmenter", args->segmenter,
                   "YOLO-seg ONNX model (YOLOv8/YOLO11-seg export, opset 12; docs/"

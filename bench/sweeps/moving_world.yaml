@@ -1,6 +1,7 @@
 # Issue 17, moving objects in tracking without a detector: the tracker before the change (the
-# last frame's depth points in every frame, no motion check), with the depth points only
-# bridging frames short of map points, and with the motion check on top (the default). The
+# last frame's depth points in full in every frame, no motion check), with the depth points left
+# out of frames with enough map points (bridge), with the motion check on top, and the default
+# (the depth points kept there with 4 times their noise, and the motion check). The
 # queue (the ego creeping in traffic, the real KITTI clip's situation), the demo and the
 # fisheye at realism 1, seeds 101-105 (no threshold tuned on them), sync mode, no masks.
 # bench/README.md "Moving objects in tracking":
@@ -14,8 +15,10 @@ variants:
   - name: before
     run: [--sync, --no-motion-check, --depth-points, always]
   - name: bridge
-    run: [--sync, --no-motion-check]
+    run: [--sync, --no-motion-check, --depth-points, bridge]
   - name: motion-check
+    run: [--sync, --depth-points, bridge]
+  - name: default
     run: [--sync]
 evaluations: [traj]
 metrics:

@@ -48,6 +48,7 @@ struct Tracker::FrameData {
   std::vector<PointId> points;  // matched map point, or kNoId
   std::vector<Vec3> p_world;    // matched position (map point or last frame's depth point)
   std::vector<bool> matched;
+  double depth_point_sigma_scale = 1.0;  // of the last frame's depth points (see the options)
   SE3 T_world_cam;
   std::optional<features::FeatureGrid> grid;
   bool deskewed = false;         // LiDAR points were moved to the image time with a known motion
@@ -450,6 +451,10 @@ int Tracker::Optimise(FrameData* f) {
       o.depth = f->depth[i].depth;
       o.sigma_depth = f->depth[i].sigma;
     }
+    if (f->points[i] == kNoId) {  // the last frame's depth point
+      o.sigma_px *= f->depth_point_sigma_scale;
+      o.sigma_depth *= f->depth_point_sigma_scale;
+    }
     obs.push_back(o);
     index.push_back(i);
   }
@@ -526,15 +531,18 @@ int Tracker::TrackLocalMap(FrameData* f) {
   for (PointId id : tracked) visible.push_back(id);
   // Culling statistics; a map we only localise in stays exactly as loaded.
   if (!options_.localize_only) map_->IncreaseVisible(visible);
-  if (options_.localize_only || !options_.depth_points_always) {
+  if (MapInliers(*f) >= options_.min_inliers) {
     // The last frame's depth points were placed with the last pose, so they carry its error on
     // to the next frame, and a point on a vehicle creeping with the queue carries the
     // vehicle's motion too (the KITTI clip's path came out 3 % short). In a map that never
     // gains keyframes the chain is worse: a 1.5 % focal error let it drift 16 m while
-    // "tracked". With enough map points the pose comes from the map alone, as in ORB-SLAM3's
-    // SLAM mode (it makes such points only when localising); the depth points only bridge
-    // frames where the map has too few.
-    if (MapInliers(*f) >= options_.min_inliers) {
+    // "tracked". ORB-SLAM3 makes such points only when localising. Here, with enough map
+    // points, they count less (TrackingOptions::depth_point_sigma_scale: the fisheye's thin
+    // periphery still gains from them), and not at all when localising.
+    const double scale = options_.localize_only ? 0.0 : options_.depth_point_sigma_scale;
+    if (scale > 0) {
+      f->depth_point_sigma_scale = scale;
+    } else {
       for (int i = 0; i < f->size(); ++i) {
         if (f->matched[i] && f->points[i] == kNoId) f->ClearMatch(i);
       }

@@ -27,6 +27,7 @@ void TrackingOptions::Check() const {
     fail("keyframe_track_ratio must be in (0, 1]");
   }
   if (!(close_depth_m > 0)) fail("close_depth_m must be > 0");
+  if (!(depth_point_sigma_scale >= 0)) fail("depth_point_sigma_scale must be >= 0");
   if (!(moving_chi2 > 0)) fail("moving_chi2 must be > 0");
   if (!(moving_min_displacement_m >= 0)) fail("moving_min_displacement_m must be >= 0");
   if (!(moving_box_margin_m >= 0)) fail("moving_box_margin_m must be >= 0");

@@ -42,10 +42,13 @@ struct TrackingOptions {
   /// Keypoints on masks of movable classes neither anchor tracking nor become map points
   /// (moving objects break the static-world assumption); needs masks with the frames.
   bool ignore_movable = true;
-  /// The last frame's LiDAR depth points (keypoints with depth that are no map points yet)
-  /// anchor the pose only while a frame has fewer than min_inliers map-point matches (false),
-  /// or in every frame (true: the tracker before issue 17, for ablations).
-  bool depth_points_always = false;
+  /// The last frame's LiDAR depth points (keypoints with depth that are no map points yet): in a
+  /// frame with at least min_inliers map-point matches their noise (pixel and depth σ) counts
+  /// this many times larger. 4: they still help where the map is thin (a fisheye's periphery)
+  /// but no longer pull the pose along with a creeping queue; 1: as map points (the tracker
+  /// before issue 17); 0: left out (ORB-SLAM3's SLAM mode). Below min_inliers map matches they
+  /// count in full; in localize_only mode they are always left out then.
+  double depth_point_sigma_scale = 4.0;
   /// Motion check without a detector (issue 17): every keypoint track keeps the world point of
   /// its first LiDAR depth (its anchor) for as long as it is matched frame to frame; once the
   /// track's present depth point, placed with the tracked pose, lies off its anchor beyond

@@ -193,7 +193,7 @@ TEST(RunSequence, QueueHoldsItsLengthWithoutMovableMasks) {
     runner::RunOptions options;
     options.system.mode = system::RunMode::kSync;
     if (masks) options.movable_masks_dir = root / "detections" / "2d";
-    options.system.tracking.depth_points_always = before_issue_17;
+    if (before_issue_17) options.system.tracking.depth_point_sigma_scale = 1.0;
     options.system.tracking.reject_moving = !before_issue_17;
     const runner::RunOutput out = runner::RunSequence(*seq, seq->info().settings, options);
     const eval::TrajectoryReport r = eval::EvaluateTrajectory(gt, runner::TrackedTrajectory(out));
