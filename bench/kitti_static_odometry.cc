@@ -11,6 +11,7 @@
 // `dspslam run --movable-masks DIR`: what keeping the vehicles out of tracking does.
 // With --write-reference REF.tum it writes the road-corridor-removed estimate (camera frame of
 // scan 0, scan times), for `dspslam eval traj --est T.tum --gt REF.tum`.
+// --sequence DIR runs it on a generic sequence (e.g. a simulated one) instead.
 //   kitti_static_odometry --kitti-raw ../shared/data/kitti_raw_0052_78 [--trajectory T.tum]
 //                         [--corridor 7.5] [--write-masks DIR] [--write-reference REF.tum]
 #include <cmath>
@@ -70,11 +71,13 @@ void Print(const Estimate& e) {
 
 int main(int argc, char** argv) {
   fs::path root, trajectory, masks, reference;
+  bool generic = false;
   double corridor = 7.5;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--kitti-raw") {
+    if (a == "--kitti-raw" || a == "--sequence") {
       root = argv[i + 1];
+      generic = a == "--sequence";
     } else if (a == "--trajectory") {
       trajectory = argv[i + 1];
     } else if (a == "--corridor") {
@@ -90,11 +93,12 @@ int main(int argc, char** argv) {
   }
   if (root.empty()) {
     std::fprintf(stderr,
-                 "usage: kitti_static_odometry --kitti-raw DIR [--trajectory T.tum] "
+                 "usage: kitti_static_odometry --kitti-raw DIR | --sequence DIR [--trajectory T.tum] "
                  "[--corridor M] [--write-masks DIR] [--write-reference REF.tum]\n");
     return 2;
   }
-  const auto sequence = dspslam::io::OpenKittiRaw(root);
+  const auto sequence =
+      generic ? dspslam::io::OpenSequence(root, {}) : dspslam::io::OpenKittiRaw(root);
   const auto& info = sequence->info();
   const SE3 T_cam_lidar = info.settings.lidar->T_cam_lidar;
   const dspslam::detect::LidarDetector detector;
