@@ -92,9 +92,10 @@ int main(int argc, char** argv) {
     }
   }
   if (root.empty()) {
-    std::fprintf(stderr,
-                 "usage: kitti_static_odometry --kitti-raw DIR | --sequence DIR [--trajectory T.tum] "
-                 "[--corridor M] [--write-masks DIR] [--write-reference REF.tum]\n");
+    std::fprintf(
+        stderr,
+        "usage: kitti_static_odometry --kitti-raw DIR | --sequence DIR [--trajectory T.tum] "
+        "[--corridor M] [--write-masks DIR] [--write-reference REF.tum]\n");
     return 2;
   }
   const auto sequence =
