@@ -24,44 +24,15 @@
 #include "io/file_names.h"
 #include "io/sequence.h"
 #include "progress.h"
+#include "sequence_input.h"
 
 namespace dspslam::cli {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct SequenceArgs {
-  std::string sequence, kitti_raw, kitti_odometry;
-  int camera = -1;
-
-  void Add(CLI::App* cmd, bool required) {
-    CLI::Option_group* input = cmd->add_option_group(
-        "input", required ? "the sequence (exactly one)"
-                          : "the sequence whose calibration KITTI label files are in (optional)");
-    input->add_option("--sequence", sequence, "generic sequence folder (docs/sequence_format.md)");
-    input->add_option("--kitti-raw", kitti_raw, "KITTI raw drive folder");
-    input->add_option("--kitti-odometry", kitti_odometry, "KITTI odometry sequence folder");
-    if (required) input->require_option(1);
-    cmd->add_option("--camera", camera, "KITTI camera index 0-3 (default: raw 2, odometry 0)");
-  }
-  bool given() const { return !sequence.empty() || !kitti_raw.empty() || !kitti_odometry.empty(); }
-  std::unique_ptr<io::Sequence> Open() const {
-    io::SequenceOptions so;
-    std::string root = sequence;
-    if (!kitti_raw.empty()) {
-      so.format = io::SequenceFormat::kKittiRaw;
-      root = kitti_raw;
-    } else if (!kitti_odometry.empty()) {
-      so.format = io::SequenceFormat::kKittiOdometry;
-      root = kitti_odometry;
-    }
-    so.kitti_camera = camera;
-    return io::OpenSequence(root, so);
-  }
-};
-
 struct DetectArgs {
-  SequenceArgs input;
+  SequenceInput input;
   std::string out;
   int every = 1;
   std::string traffic_side = "right";
@@ -69,7 +40,7 @@ struct DetectArgs {
 };
 
 void RunDetect(const DetectArgs& args) {
-  const std::unique_ptr<io::Sequence> seq = args.input.Open();
+  const std::unique_ptr<io::Sequence> seq = args.input.Open("dspslam detect");
   const io::SequenceInfo& info = seq->info();
   if (!info.settings.lidar || info.num_scans() == 0) {
     core::ThrowInputError(args.out, "the sequence has no LiDAR scans to detect objects in");
@@ -116,7 +87,7 @@ void RunDetect(const DetectArgs& args) {
 
 struct EvalDetectionsArgs {
   std::string gt, est, json;
-  SequenceArgs calibration;
+  SequenceInput calibration;
   eval::DetectionEvalOptions options;
 };
 
@@ -148,7 +119,7 @@ void RunEvalDetections(const EvalDetectionsArgs& args) {
   R_cam_lidar << 0, -1, 0, 0, 0, -1, 1, 0, 0;
   geometry::SE3 T_cam_lidar(R_cam_lidar, geometry::Vec3::Zero());
   if (args.calibration.given()) {
-    const std::unique_ptr<io::Sequence> seq = args.calibration.Open();
+    const std::unique_ptr<io::Sequence> seq = args.calibration.Open("dspslam eval detections");
     if (!seq->info().settings.lidar) {
       core::ThrowInputError("--sequence", "has no LiDAR calibration (LiDAR.T_cam_lidar)");
     }
@@ -224,7 +195,7 @@ void AddDetectCommand(CLI::App& app) {
       "Run the classical LiDAR 3D detector alone on a sequence's scans and write its boxes "
       "(KITTI labels and JSON)");
   auto args = std::make_shared<DetectArgs>();
-  args->input.Add(cmd, true);
+  args->input.AddOptions(cmd, "input", "the sequence (exactly one)");
   cmd->add_option("--out", args->out, "folder for 3d/<scan>.json and label_2/<scan>.txt")
       ->required();
   cmd->add_option("--every", args->every, "every N-th scan only")->capture_default_str();
@@ -255,7 +226,8 @@ void AddEvalDetectionsCommand(CLI::App* eval) {
       ->required();
   cmd->add_option("--est", args->est, "folder of detection files of the same names and formats")
       ->required();
-  args->calibration.Add(cmd, false);
+  args->calibration.AddOptions(cmd, "calibration",
+                               "optional: the sequence whose calibration KITTI label files are in");
   cmd->add_option("--iou", args->options.iou_thresholds, "IoU thresholds, BEV and 3D")
       ->delimiter(',')
       ->capture_default_str();

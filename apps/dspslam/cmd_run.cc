@@ -19,6 +19,7 @@
 #include "core/files.h"
 #include "progress.h"
 #include "runner/run_sequence.h"
+#include "sequence_input.h"
 
 namespace dspslam::cli {
 namespace {
@@ -29,7 +30,8 @@ std::atomic<int> g_stop_signal{0};
 void RequestStop(int signal) { g_stop_signal.store(signal); }
 
 struct RunArgs {
-  std::string sequence, kitti_raw, kitti_odometry, settings, out, mode = "offline";
+  SequenceInput input;
+  std::string settings, out, mode = "offline";
   bool sync = false;
   int max_frames = -1;
   double speed = 1.0;
@@ -46,7 +48,6 @@ struct RunArgs {
   bool no_motion_check = false;
   bool moving_boxes = false;
   std::string depth_points = "weighted";
-  int camera = -1;
   std::string segmenter;
   std::vector<std::string> segmenter_classes;
   std::vector<std::string> set;  ///< settings overrides, KEY=VALUE
@@ -76,27 +77,10 @@ std::filesystem::path FindModelsDir() {
 }
 
 void Run(const RunArgs& args) {
-  const int given = !args.sequence.empty() + !args.kitti_raw.empty() + !args.kitti_odometry.empty();
-  if (given != 1) {
-    core::ThrowInputError("dspslam run",
-                          "give exactly one of --sequence, --kitti-raw, --kitti-odometry");
-  }
+  args.input.CheckOne("dspslam run");
   if (args.out.empty()) core::ThrowInputError("--out", "required: the folder to write results to");
-  io::SequenceOptions so;
-  std::string root = args.sequence;
-  if (!args.kitti_raw.empty()) {
-    so.format = io::SequenceFormat::kKittiRaw;
-    root = args.kitti_raw;
-  } else if (!args.kitti_odometry.empty()) {
-    so.format = io::SequenceFormat::kKittiOdometry;
-    root = args.kitti_odometry;
-  }
-  so.kitti_camera = args.camera;
-  std::unique_ptr<io::Sequence> sequence = io::OpenSequence(root, so);
-  if (args.camera >= 0 && sequence->info().format == io::SequenceFormat::kGeneric) {
-    core::ThrowInputError("--camera", "selects a KITTI camera; " + root +
-                                          " is a generic sequence, which has one camera");
-  }
+  std::unique_ptr<io::Sequence> sequence = args.input.Open("dspslam run");
+  const std::string& root = args.input.root();
   std::vector<std::pair<std::string, std::string>> overrides;
   for (const std::string& kv : args.set) {
     const auto eq = kv.find('=');
@@ -340,19 +324,7 @@ void Run(const RunArgs& args) {
 void AddRunCommand(CLI::App& app) {
   auto args = std::make_shared<RunArgs>();
   CLI::App* cmd = app.add_subcommand("run", "Run SLAM on a sequence and write the results");
-  // The three readers are alternatives: one group in the help, one check in Run().
-  CLI::Option_group* input = cmd->add_option_group("Input", "exactly one of");
-  input->add_option("--sequence", args->sequence,
-                    "generic sequence folder (dspslam sim writes one; docs/sequence_format.md)");
-  input->add_option("--kitti-raw", args->kitti_raw,
-                    "KITTI raw drive folder (image_0N, velodyne_points, the calib_*.txt beside "
-                    "it or in it)");
-  input->add_option("--kitti-odometry", args->kitti_odometry,
-                    "KITTI odometry sequence folder (image_N, velodyne, calib.txt, times.txt)");
-  cmd->add_option("--camera", args->camera,
-                  "KITTI camera index 0-3, with --kitti-raw / --kitti-odometry (default: raw 2, "
-                  "odometry 0)")
-      ->check(CLI::Range(0, 3));
+  args->input.AddOptions(cmd, "Input", "exactly one of");
   cmd->add_option("--settings", args->settings,
                   "ORB-SLAM3 v1.0 settings file (replaces the sequence's calibration)");
   cmd->add_option("--set", args->set,

@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -436,14 +436,12 @@ void WriteKittiLabels(const fs::path& path, const std::vector<detect::Detection3
     const double w_img = camera.width() - 1.0, h_img = camera.height() - 1.0;
     double alpha = ry - std::atan2(location.x(), location.z());
     alpha = std::remainder(alpha, 2 * std::numbers::pi);
-    char line[256];
-    std::snprintf(line, sizeof line,
-                  "%s 0.00 0 %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.4f\n",
-                  KittiTypeName(d.cls).c_str(), alpha, std::clamp(x1, 0.0, w_img),
-                  std::clamp(y1, 0.0, h_img), std::clamp(x2, 0.0, w_img),
-                  std::clamp(y2, 0.0, h_img), h, w, l, location.x(), location.y(), location.z(),
-                  std::remainder(ry, 2 * std::numbers::pi), d.score);
-    text += line;
+    text += fmt::format(
+        "{} 0.00 0 {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} {:.2f} "
+        "{:.2f} {:.4f}\n",
+        KittiTypeName(d.cls), alpha, std::clamp(x1, 0.0, w_img), std::clamp(y1, 0.0, h_img),
+        std::clamp(x2, 0.0, w_img), std::clamp(y2, 0.0, h_img), h, w, l, location.x(), location.y(),
+        location.z(), std::remainder(ry, 2 * std::numbers::pi), d.score);
   }
   core::WriteFileAtomically(path, [&](std::ostream& out) { out << text; });
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <set>
 
@@ -169,10 +170,10 @@ void Tracker::ExtractAndAssociate(const FrameInput& input, const SE3& predicted,
       hit[i] = !f->movable[i] && !f->bearing[i].isZero() &&
                in_a_box([&](const CameraBox& b) { return b.HitBy(f->bearing[i]); });
     }
-    std::vector<Vec3> outside = points_cam;
-    std::erase_if(outside, [&](const Vec3& p) {
-      return in_a_box([&](const CameraBox& b) { return b.Holds(p); });
-    });
+    std::vector<Vec3> outside;
+    std::copy_if(
+        points_cam.begin(), points_cam.end(), std::back_inserter(outside),
+        [&](const Vec3& p) { return !in_a_box([&](const CameraBox& b) { return b.Holds(p); }); });
     f->depth = depth_.Associate(raw, rectified, outside);
     int usable = 0;
     for (int i = 0; i < n; ++i) usable += f->depth[i].valid() && !f->movable[i] && !hit[i];
@@ -565,19 +566,18 @@ int Tracker::TrackLocalMap(FrameData* f) {
   return inliers;
 }
 
-bool Tracker::MovedOff(const FrameData& f, int i, const Vec3& p_world) const {
-  const std::optional<Vec3> p_cam = f.DepthPoint(i);
-  if (!p_cam) return false;
+bool Tracker::MovedOff(const FrameData& f, int i, const Vec3& p_cam, const SE3& T_cam_world,
+                       const Vec3& p_world) const {
   // The earlier point against the present one, both with their own noise (hence the 2): along
   // the ray the depth's σ, across it the keypoint's pixel noise at this range, plus 2 cm for
   // the poses' own error.
-  const Vec3 d = f.T_world_cam.Inverse() * p_world - *p_cam;
+  const Vec3 d = T_cam_world * p_world - p_cam;
   if (d.norm() < options_.moving_min_displacement_m) return false;
-  const Vec3 ray = p_cam->normalized();
+  const Vec3 ray = p_cam.normalized();
   const double along = d.dot(ray);
   const double sigma_along = f.depth[i].sigma / std::max(ray.z(), 0.1);
   const double sigma_across = std::hypot(
-      extractor_.SigmaOfLevel(f.features.keypoints[i].octave) * rad_per_px_ * p_cam->norm(), 0.02);
+      extractor_.SigmaOfLevel(f.features.keypoints[i].octave) * rad_per_px_ * p_cam.norm(), 0.02);
   const double chi2 = along * along / (2 * sigma_along * sigma_along) +
                       (d - along * ray).squaredNorm() / (2 * sigma_across * sigma_across);
   return chi2 > options_.moving_chi2;
@@ -585,6 +585,7 @@ bool Tracker::MovedOff(const FrameData& f, int i, const Vec3& p_world) const {
 
 int Tracker::CheckTrackMotion(FrameData* f,
                               const std::vector<std::pair<int, PointId>>& map_matches) {
+  const SE3 T_cam_world = f->T_world_cam.Inverse();
   int dropped_inliers = 0;
   auto flag = [&](int i) {
     f->moving[i] = true;
@@ -598,8 +599,9 @@ int Tracker::CheckTrackMotion(FrameData* f,
     // has moved since: the keypoint's track is flagged and the point leaves the map.
     std::vector<PointId> moved;
     for (const auto& [i, id] : map_matches) {
-      if (f->moving[i]) continue;
-      if (!MovedOff(*f, i, f->p_world[i])) continue;  // p_world: the point when matched
+      const std::optional<Vec3> p_cam = f->DepthPoint(i);
+      // p_world: the map point when it was matched.
+      if (f->moving[i] || !p_cam || !MovedOff(*f, i, *p_cam, T_cam_world, f->p_world[i])) continue;
       flag(i);
       moved.push_back(id);
     }
@@ -608,11 +610,12 @@ int Tracker::CheckTrackMotion(FrameData* f,
     }
   }
   for (int i = 0; i < f->size(); ++i) {
-    if (f->moving[i] || !f->DepthPoint(i)) continue;
+    const std::optional<Vec3> p_cam = f->DepthPoint(i);
+    if (f->moving[i] || !p_cam) continue;
     if (!f->has_anchor[i]) {
-      f->anchor[i] = f->T_world_cam * *f->DepthPoint(i);
+      f->anchor[i] = f->T_world_cam * *p_cam;
       f->has_anchor[i] = true;
-    } else if (options_.reject_moving && MovedOff(*f, i, f->anchor[i])) {
+    } else if (options_.reject_moving && MovedOff(*f, i, *p_cam, T_cam_world, f->anchor[i])) {
       flag(i);
     }
   }

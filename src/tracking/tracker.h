@@ -137,9 +137,11 @@ class Tracker {
   /// match, and such map points are erased; tracks with depth and no anchor yet get one.
   /// Returns how many inlier matches it removed (the pose is then optimised again).
   int CheckTrackMotion(FrameData* f, const std::vector<std::pair<int, map::PointId>>& map_matches);
-  /// Whether keypoint i's present LiDAR point (placed with f.T_world_cam) lies off `p_world`
-  /// beyond the noise of both (TrackingOptions::moving_chi2, moving_min_displacement_m).
-  bool MovedOff(const FrameData& f, int i, const geometry::Vec3& p_world) const;
+  /// Whether keypoint i's present LiDAR point `p_cam` (camera frame; T_cam_world the frame's
+  /// pose) lies off `p_world` beyond the noise of both (TrackingOptions::moving_chi2,
+  /// moving_min_displacement_m).
+  bool MovedOff(const FrameData& f, int i, const geometry::Vec3& p_cam,
+                const geometry::SE3& T_cam_world, const geometry::Vec3& p_world) const;
   bool NeedKeyframe(const FrameData& f, bool mapper_idle) const;
   map::KeyframeId InsertKeyframe(const FrameInput& input, const FrameData& f);
   void Remember(const FrameData& f);
